@@ -1,0 +1,378 @@
+"""Collective transport: N foot-bots grip a payload and carry it to a goal past obstacles.
+
+Observation of robot i, (31,) float32, in robot i's frame (x along its heading):
+  [0:2]   robot -> goal vector / 15 m        (the arena's diagonal is ~22 m; values stay in ~[-1, 1])
+  [2:4]   robot -> payload vector / 0.6 m    (a unit vector: the grip ring's radius is 0.6 m)
+  [4]     |payload -> goal| / 15 m
+  [5:7]   own wheel speeds (left, right) / 10 cm/s
+  [7:31]  24 proximity readings in [0, 1], the payload-facing ones (+-60 deg) zeroed
+Action, (N, 2) float32: the change of (left, right) wheel speed this tick, cm/s, clipped to
+  [-max_wheel_delta, max_wheel_delta]. Non-finite entries count as 0 (no change), so a NaN from a
+  policy never reaches the state. `discrete_to_wheel_delta` maps the 9 discrete actions to it.
+Reward, (N,) float32: "paper" = -2 + cos(payload->goal, payload displacement) - proximity term;
+  "progress" = progress_scale * (decrease of the payload-goal distance, metres) - proximity term.
+terminated: the payload centre is inside the goal disc. truncated: the time limit, not terminated.
+State: `EnvState`. Step info: `StepInfo` (final observation before auto-reset, GSP label, ...).
+"""
+
+import dataclasses
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+
+from jaxswarm.envs import dynamics, layouts, sensors
+from jaxswarm.envs import geometry as geo
+
+OBSTACLES = ("0", "2", "4", "gate")
+REWARDS = ("paper", "progress")
+PROXIMITY_REDUCTIONS = ("mean", "sum")
+NUM_ACTIONS = 9
+POSITION_SCALE = 15.0  # metres
+WHEEL_SCALE = 10.0  # cm/s
+SPEED_SCALE = 0.1  # m/s, the top speed, for the GK velocities
+OBS_DIM = 7 + sensors.NUM_RAYS
+
+
+@struct.dataclass
+class EnvParams:
+    """What a run may change without changing shapes (a sweep can vmap the numeric leaves)."""
+
+    max_steps: int = 2500  # ticks before truncation
+    goal: Any = (4.5, 0.0)  # (2,) metres
+    goal_radius: float = 2.0
+    dt: float = 0.1  # seconds per tick
+    max_wheel_speed: float = 10.0  # cm/s
+    max_wheel_delta: float = 0.1  # cm/s per tick (paper); the authors' code used 1.0 or 0.5
+    slip_weight: float = 10.0  # sideways slip resistance relative to rolling
+    proximity_range: float = 2.0  # metres (paper); the authors' code mostly used 1.0
+    payload_facing_half_angle: float = float(np.deg2rad(60.0))
+    gate_opening: float = 4.0  # metres; the training loop lowers it from 9.7 for the curriculum
+    failures: bool = False
+    failure_probability: float = 0.25
+    failure_max_fraction: float = 0.75
+    failure_max_tick: int = 2250
+    progress_scale: float = 100.0  # reward per metre of progress ("progress" reward)
+    min_displacement: float = 1e-4  # metres; below it the cosine term is 0
+    reward: str = struct.field(pytree_node=False, default="paper")
+    proximity_model: str = struct.field(pytree_node=False, default="argos")
+    proximity_reduction: str = struct.field(pytree_node=False, default="mean")
+
+
+@struct.dataclass
+class EnvState:
+    payload_pos: jax.Array  # (2,) float32, world frame, metres
+    payload_angle: jax.Array  # () float32, the aggregate's orientation, radians in [-pi, pi)
+    robot_pos: jax.Array  # (N, 2) float32; a failed robot keeps the position where it let go
+    robot_heading: jax.Array  # (N,) float32, radians, each robot's own
+    wheel_speed: jax.Array  # (N, 2) float32, (left, right) cm/s
+    fail_tick: jax.Array  # (N,) int32, tick at which the robot fails (layouts.NEVER if not)
+    layout: layouts.Layout
+    time: jax.Array  # () int32, ticks since reset
+
+
+@struct.dataclass
+class TeamView:
+    """What the coordination methods may share: GK's positions and velocities, GSP's broadcast."""
+
+    robot_pos: jax.Array  # (N, 2) float32, world frame, metres
+    robot_vel: jax.Array  # (N, 2) float32, world frame, m/s from the wheel commands; 0 if failed
+    broadcast: jax.Array  # (N,) float32, mean of the 24 (masked) readings; 0 if failed
+    attached: jax.Array  # (N,) bool
+
+
+@struct.dataclass
+class StepInfo:
+    final_obs: jax.Array  # (N, 31) observation of the state reached, before any auto-reset
+    final_team: TeamView  # team view of that state
+    heading_change: jax.Array  # () radians the aggregate turned this tick (the GSP label)
+    attached: jax.Array  # (N,) bool, robots that gripped during this tick (transitions to keep)
+    payload_pos: jax.Array  # (2,) payload centre reached, before any auto-reset
+
+
+def discrete_to_wheel_delta(action, max_wheel_delta):
+    """(...,) int in [0, 9) -> (..., 2) wheel change: every pair of {-1, 0, +1} * delta."""
+    return jnp.stack([action // 3 - 1, action % 3 - 1], axis=-1).astype(jnp.float32) * (
+        max_wheel_delta
+    )
+
+
+def _check_choice(name, value, allowed):
+    if value not in allowed:
+        raise ValueError(f"{name}={value!r} is not allowed; choose one of {allowed}")
+
+
+def _check_range(name, value, lo, hi=np.inf, lo_open=False):
+    below = value <= lo if lo_open else value < lo
+    if below or value > hi:
+        left = "(" if lo_open else "["
+        raise ValueError(f"{name}={value!r} is out of range; allowed {left}{lo}, {hi}]")
+
+
+class CollectiveTransport:
+    """The environment: pure `reset` and `step`, jit- and vmap-able; see the module docstring."""
+
+    def __init__(self, num_robots: int = 4, obstacles: str = "2"):
+        if not isinstance(num_robots, int | np.integer) or not 1 <= num_robots <= 16:
+            raise ValueError(f"num_robots={num_robots!r} is out of range; allowed integers 1..16")
+        _check_choice("obstacles", str(obstacles), OBSTACLES)
+        self.num_robots = int(num_robots)
+        self.obstacles = str(obstacles)
+        self.num_cylinders = {"0": 0, "2": 2, "4": 4, "gate": 0}[self.obstacles]
+        self.has_gate = self.obstacles == "gate"
+        self.ring_angle = 2 * jnp.pi * jnp.arange(self.num_robots) / self.num_robots
+
+    @property
+    def default_params(self) -> EnvParams:
+        return EnvParams()
+
+    @property
+    def obs_dim(self) -> int:
+        return OBS_DIM
+
+    def check_params(self, params: EnvParams) -> EnvParams:
+        """Raises ValueError naming the field for any value outside what the model supports."""
+        _check_choice("reward", params.reward, REWARDS)
+        _check_choice("proximity_model", params.proximity_model, sensors.PROXIMITY_MODELS)
+        _check_choice("proximity_reduction", params.proximity_reduction, PROXIMITY_REDUCTIONS)
+        concrete = {f.name: getattr(params, f.name) for f in dataclasses.fields(params)}
+        for name, lo, hi, lo_open in [
+            ("max_steps", 1, np.inf, False),
+            ("goal_radius", 0.0, np.inf, True),
+            ("dt", 0.0, 1.0, True),
+            ("max_wheel_speed", 0.0, 100.0, True),
+            ("max_wheel_delta", 0.0, 100.0, True),
+            ("slip_weight", 1.0, 1e6, False),
+            ("proximity_range", 0.0, 20.0, True),
+            ("payload_facing_half_angle", 0.0, float(np.pi), False),
+            ("gate_opening", 1.5, layouts.ARENA_HEIGHT, False),
+            ("failure_probability", 0.0, 1.0, False),
+            ("failure_max_fraction", 0.0, 1.0, False),
+            ("failure_max_tick", 0, np.inf, False),
+            ("min_displacement", 0.0, 1.0, False),
+        ]:
+            value = concrete[name]
+            if isinstance(value, jax.core.Tracer):
+                continue
+            value = np.asarray(value)
+            if value.ndim == 0:
+                _check_range(name, value.item(), lo, hi, lo_open)
+        goal = np.asarray(params.goal, dtype=np.float32)
+        if goal.shape[-1:] != (2,) or np.any(np.abs(goal) > np.asarray(geo.ARENA_HALF_EXTENT)):
+            raise ValueError(f"goal={params.goal!r} must be an (x, y) inside the arena")
+        return params
+
+    # ----------------------------------------------------------------------------------------
+    # reset
+
+    def reset(self, key, params: EnvParams):
+        """key -> (obs (N, 31), state)."""
+        state = self._initial_state(key, params)
+        obs, readings = self._observe(state, params)
+        return obs, state
+
+    def _initial_state(self, key, params):
+        key_pos, key_angle, key_obstacles, key_fail = jax.random.split(key, 4)
+        payload_pos = jax.random.uniform(
+            key_pos, (2,), minval=layouts.PAYLOAD_START_LO, maxval=layouts.PAYLOAD_START_HI
+        )
+        payload_angle = jax.random.uniform(key_angle, (), minval=-jnp.pi, maxval=jnp.pi)
+        robot_pos = payload_pos + dynamics.grip_offsets(payload_angle, self.ring_angle)
+        to_payload = payload_pos - robot_pos
+        heading = jnp.arctan2(to_payload[:, 1], to_payload[:, 0])
+        key_cyl, key_gate = jax.random.split(key_obstacles)
+        cylinders = layouts.sample_cylinders(key_cyl, payload_pos, self.num_cylinders)
+        if self.has_gate:
+            gate_lo, gate_hi = layouts.sample_gate(key_gate, payload_pos, params.gate_opening)
+        else:
+            gate_lo, gate_hi = layouts.no_gate()
+        fail_tick = layouts.sample_failure_ticks(
+            key_fail,
+            self.num_robots,
+            jnp.asarray(params.failures),
+            params.failure_probability,
+            params.failure_max_fraction,
+            params.failure_max_tick,
+        )
+        return EnvState(
+            payload_pos=payload_pos,
+            payload_angle=payload_angle,
+            robot_pos=robot_pos,
+            robot_heading=heading,
+            wheel_speed=jnp.zeros((self.num_robots, 2)),
+            fail_tick=fail_tick,
+            layout=layouts.Layout(cylinders=cylinders, gate_lo=gate_lo, gate_hi=gate_hi),
+            time=jnp.zeros((), jnp.int32),
+        )
+
+    # ----------------------------------------------------------------------------------------
+    # observation
+
+    def attached(self, state: EnvState) -> jax.Array:
+        """(N,) bool: robots still gripping at the state's tick."""
+        return state.time < state.fail_tick
+
+    def readings(self, state: EnvState, params: EnvParams) -> jax.Array:
+        """(N, 24) proximity readings with the payload-facing rays zeroed."""
+        attached = self.attached(state)
+        distance = sensors.ray_distances(
+            state.robot_pos,
+            state.robot_heading,
+            state.payload_pos,
+            state.layout,
+            state.robot_pos,
+            jnp.full((self.num_robots,), geo.ROBOT_RADIUS),
+        )
+        value = sensors.reading(distance, params.proximity_range, params.proximity_model)
+        facing = sensors.payload_facing(
+            state.robot_pos, state.robot_heading, state.payload_pos,
+            params.payload_facing_half_angle,
+        )
+        # A failed robot has let go: nothing is "payload-facing" for it, but it senses nothing.
+        return jnp.where(facing | ~attached[:, None], 0.0, value)
+
+    def _observe(self, state, params):
+        readings = self.readings(state, params)
+        goal = jnp.asarray(params.goal, jnp.float32)
+        heading = state.robot_heading
+        to_goal = geo.rotate(goal - state.robot_pos, -heading) / POSITION_SCALE
+        to_payload = geo.rotate(state.payload_pos - state.robot_pos, -heading) / geo.RING_RADIUS
+        distance = jnp.linalg.norm(goal - state.payload_pos) / POSITION_SCALE
+        obs = jnp.concatenate(
+            [
+                to_goal,
+                to_payload,
+                jnp.broadcast_to(distance, (self.num_robots, 1)),
+                state.wheel_speed / WHEEL_SCALE,
+                readings,
+            ],
+            axis=-1,
+        )
+        return obs.astype(jnp.float32), readings
+
+    def team_view(self, state: EnvState, params: EnvParams, readings=None) -> TeamView:
+        """Shared quantities of the state: see `TeamView`."""
+        if readings is None:
+            readings = self.readings(state, params)
+        attached = self.attached(state)
+        forward = jnp.mean(state.wheel_speed, axis=-1) / 100.0
+        velocity = geo.unit(state.robot_heading) * (forward * attached)[:, None]
+        broadcast = jnp.where(attached, jnp.mean(readings, axis=-1), 0.0)
+        return TeamView(state.robot_pos, velocity, broadcast, attached)
+
+    # ----------------------------------------------------------------------------------------
+    # step
+
+    def step(self, key, state: EnvState, action, params: EnvParams):
+        """One tick with auto-reset.
+
+        Returns (obs, state, reward, terminated, truncated, info): obs and state are the next
+        episode's first ones when the episode ended; `info.final_obs` keeps the last observation.
+        """
+        next_state, heading_change, attached = self._move(state, action, params)
+        final_obs, readings = self._observe(next_state, params)
+        reward = self._reward(state, next_state, readings, params)
+        goal = jnp.asarray(params.goal, jnp.float32)
+        terminated = jnp.linalg.norm(next_state.payload_pos - goal) < params.goal_radius
+        truncated = (next_state.time >= params.max_steps) & ~terminated
+        info = StepInfo(
+            final_obs=final_obs,
+            final_team=self.team_view(next_state, params, readings),
+            heading_change=heading_change,
+            attached=attached,
+            payload_pos=next_state.payload_pos,
+        )
+        reset_state = self._initial_state(key, params)
+        done = terminated | truncated
+        state = jax.tree.map(lambda r, s: jnp.where(done, r, s), reset_state, next_state)
+        obs = jnp.where(done, self._observe(reset_state, params)[0], final_obs)
+        return obs, state, reward, terminated, truncated, info
+
+    def _move(self, state, action, params):
+        """Applies the wheel changes and moves the aggregate: -> (state, heading change, attached)."""
+        attached = self.attached(state)
+        action = jnp.where(jnp.isfinite(action), action, 0.0)
+        action = jnp.clip(action, -params.max_wheel_delta, params.max_wheel_delta)
+        wheels = jnp.clip(
+            state.wheel_speed + action, -params.max_wheel_speed, params.max_wheel_speed
+        )
+        wheels = wheels * attached[:, None]
+        forward = jnp.mean(wheels, axis=-1) / 100.0  # m/s
+        spin = (wheels[:, 1] - wheels[:, 0]) / 100.0 / geo.WHEEL_BASE  # rad/s
+
+        offsets = dynamics.grip_offsets(state.payload_angle, self.ring_angle)
+        twist = dynamics.payload_twist(
+            offsets, state.robot_heading, forward, attached, params.slip_weight
+        )
+        moved_pos = state.payload_pos + twist[:2] * params.dt
+        moved_angle = state.payload_angle + twist[2] * params.dt
+        moved_robots = moved_pos + dynamics.grip_offsets(moved_angle, self.ring_angle)
+
+        bodies = jnp.concatenate([moved_pos[None], moved_robots], axis=0)
+        radius = jnp.concatenate(
+            [jnp.array([geo.PAYLOAD_RADIUS]), jnp.full((self.num_robots,), geo.ROBOT_RADIUS)]
+        )
+        active = jnp.concatenate([jnp.ones(1), attached.astype(jnp.float32)])
+        shift, residual = dynamics.resolve_contacts(
+            bodies, radius, active, self._obstacles(state, attached)
+        )
+        # A contact the pushes could not settle keeps the aggregate where it was, which was clear.
+        settled = residual <= dynamics.CONTACT_TOLERANCE
+        payload_pos = jnp.where(settled, moved_pos + shift, state.payload_pos)
+        payload_angle = geo.wrap_angle(jnp.where(settled, moved_angle, state.payload_angle))
+        heading_change = geo.wrap_angle(payload_angle - state.payload_angle)
+        robot_pos = jnp.where(
+            attached[:, None],
+            payload_pos + dynamics.grip_offsets(payload_angle, self.ring_angle),
+            state.robot_pos,
+        )
+        next_state = state.replace(
+            payload_pos=payload_pos,
+            payload_angle=payload_angle,
+            robot_pos=robot_pos,
+            robot_heading=geo.wrap_angle(state.robot_heading + spin * params.dt * attached),
+            wheel_speed=wheels,
+            time=state.time + 1,
+        )
+        return next_state, heading_change, attached
+
+    def _obstacles(self, state, attached):
+        layout = state.layout
+        return (
+            layout.cylinders,
+            jnp.ones(layout.cylinders.shape[0]),
+            layout.gate_lo,
+            layout.gate_hi,
+            state.robot_pos,
+            (~attached).astype(jnp.float32),
+        )
+
+    def penetration(self, state: EnvState) -> jax.Array:
+        """() metres: deepest overlap of the aggregate with anything (for tests; 0 is clear)."""
+        attached = self.attached(state)
+        bodies = jnp.concatenate([state.payload_pos[None], state.robot_pos], axis=0)
+        radius = jnp.concatenate(
+            [jnp.array([geo.PAYLOAD_RADIUS]), jnp.full((self.num_robots,), geo.ROBOT_RADIUS)]
+        )
+        active = jnp.concatenate([jnp.ones(1), attached.astype(jnp.float32)])
+        return dynamics.max_penetration(bodies, radius, active, self._obstacles(state, attached))
+
+    def _reward(self, state, next_state, readings, params):
+        if params.proximity_reduction == "mean":
+            proximity = jnp.mean(readings, axis=-1)
+        else:
+            proximity = jnp.sum(readings, axis=-1)
+        goal = jnp.asarray(params.goal, jnp.float32)
+        displacement = next_state.payload_pos - state.payload_pos
+        to_goal = goal - state.payload_pos
+        if params.reward == "paper":
+            moved = geo.safe_norm(displacement)
+            cosine = jnp.sum(to_goal * displacement) / (
+                jnp.maximum(moved, params.min_displacement) * jnp.maximum(geo.safe_norm(to_goal), 1e-6)
+            )
+            direction_term = jnp.where(moved >= params.min_displacement, cosine, 0.0)
+            return -2.0 + direction_term - proximity
+        progress = geo.safe_norm(to_goal) - geo.safe_norm(goal - next_state.payload_pos)
+        return params.progress_scale * progress - proximity

@@ -1,0 +1,166 @@
+"""DQN and Double DQN (one module; the static ``double`` flag changes only the TD target)."""
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import optax
+
+from .base import (
+    Learner,
+    LearnerState,
+    Metrics,
+    bootstrap_discount,
+    check_choice,
+    check_hidden,
+    check_range,
+)
+from .exploration import epsilon_greedy, linear_epsilon
+from .losses import LOSS_KINDS, double_q_learning_td_error, q_learning_td_error, td_loss
+from .networks import DQN_HIDDEN, QNetwork
+from .replay import Transition
+
+
+@dataclasses.dataclass(frozen=True)
+class DQNConfig:
+    """DQN/DDQN hyperparameters; defaults are the paper's.
+
+    Attributes:
+        gamma: discount per environment step, in (0, 1].
+        lr: Adam learning rate.
+        buffer_size: replay capacity (used by the training loop, which owns the shared buffer).
+        batch_size: transitions per learning iteration (used by the training loop).
+        epsilon_start: epsilon at learning iteration 0.
+        epsilon_end: epsilon floor.
+        epsilon_decay: epsilon decrement per learning iteration.
+        target_update_every: learning iterations between hard target copies.
+        hidden: hidden layer widths of the Q network.
+        double: Double DQN target (online net selects, target net evaluates).
+        loss: TD loss kind, see ``losses.td_loss``.
+        max_grad_norm: global-norm gradient clipping; None disables it.
+    """
+
+    gamma: float = 0.99997
+    lr: float = 1e-4
+    buffer_size: int = 1_000_000
+    batch_size: int = 100
+    epsilon_start: float = 1.0
+    epsilon_end: float = 0.01
+    epsilon_decay: float = 1e-6
+    target_update_every: int = 1000
+    hidden: tuple[int, ...] = DQN_HIDDEN
+    double: bool = False
+    loss: str = "mse"
+    max_grad_norm: float | None = None
+
+    def __post_init__(self):
+        check_range("gamma", self.gamma, 0.0, 1.0, low_open=True)
+        check_range("lr", self.lr, 0.0, float("inf"), low_open=True, high_open=True)
+        check_range("buffer_size", self.buffer_size, 1, float("inf"), high_open=True)
+        check_range("batch_size", self.batch_size, 1, float("inf"), high_open=True)
+        check_range("epsilon_start", self.epsilon_start, 0.0, 1.0)
+        check_range("epsilon_end", self.epsilon_end, 0.0, self.epsilon_start)
+        check_range("epsilon_decay", self.epsilon_decay, 0.0, 1.0)
+        check_range("target_update_every", self.target_update_every, 1, float("inf"))
+        check_hidden("hidden", self.hidden)
+        check_choice("double", self.double, (False, True))
+        check_choice("loss", self.loss, LOSS_KINDS)
+        if self.max_grad_norm is not None:
+            check_range("max_grad_norm", self.max_grad_norm, 0.0, float("inf"), low_open=True)
+
+
+def make_optimizer(lr: float, max_grad_norm: float | None) -> optax.GradientTransformation:
+    """Adam, optionally preceded by global-norm clipping."""
+    adam = optax.adam(lr)
+    if max_grad_norm is None:
+        return adam
+    return optax.chain(optax.clip_by_global_norm(max_grad_norm), adam)
+
+
+def make_dqn(config: DQNConfig, obs_dim: int, num_actions: int = 9) -> Learner:
+    """Builds the DQN (or DDQN if ``config.double``) learner.
+
+    Args:
+        config: hyperparameters.
+        obs_dim: D, observation size.
+        num_actions: number of discrete actions.
+
+    Returns:
+        A Learner; actions are int32 (num_actors,).
+    """
+    network = QNetwork(num_actions=num_actions, hidden=config.hidden)
+    optimizer = make_optimizer(config.lr, config.max_grad_norm)
+
+    def init(key: jax.Array, obs_example: jax.Array, num_actors: int) -> LearnerState:
+        assert obs_example.shape == (obs_dim,), f"obs_example {obs_example.shape} != ({obs_dim},)"
+        params = network.init(key, obs_example.astype(jnp.float32))
+        return LearnerState(
+            params=params,
+            target_params=params,
+            opt_state=optimizer.init(params),
+            step=jnp.zeros((), jnp.int32),
+            noise=jnp.zeros((num_actors, 0), jnp.float32),
+        )
+
+    def epsilon(state: LearnerState) -> jax.Array:
+        return linear_epsilon(
+            state.step, config.epsilon_start, config.epsilon_end, config.epsilon_decay
+        )
+
+    def policy(state: LearnerState, obs: jax.Array) -> jax.Array:
+        q_values = network.apply(state.params, obs)
+        return jnp.argmax(q_values, axis=-1).astype(jnp.int32)
+
+    def act(
+        key: jax.Array, state: LearnerState, obs: jax.Array, explore: bool
+    ) -> tuple[jax.Array, LearnerState]:
+        if not explore:
+            return policy(state, obs), state
+        q_values = network.apply(state.params, obs)
+        return epsilon_greedy(key, q_values, epsilon(state)), state
+
+    def reset_exploration(state: LearnerState, mask: jax.Array) -> LearnerState:
+        del mask  # epsilon-greedy has no per-episode state
+        return state
+
+    def loss_fn(params, target_params, batch: Transition):
+        q_tm1 = network.apply(params, batch.obs)
+        q_t = network.apply(target_params, batch.next_obs)
+        discount_t = bootstrap_discount(config.gamma, batch)
+        if config.double:
+            q_t_selector = network.apply(params, batch.next_obs)
+            td = double_q_learning_td_error(
+                q_tm1, batch.action, batch.reward, discount_t, q_t, q_t_selector
+            )
+        else:
+            td = q_learning_td_error(q_tm1, batch.action, batch.reward, discount_t, q_t)
+        loss = td_loss(td, config.loss)
+        return loss, {"q_mean": jnp.mean(q_tm1), "td_abs_mean": jnp.mean(jnp.abs(td))}
+
+    def update(
+        key: jax.Array, state: LearnerState, batch: Transition
+    ) -> tuple[LearnerState, Metrics]:
+        del key  # DQN's update is deterministic given the batch
+        (loss, aux), grads = jax.value_and_grad(loss_fn, has_aux=True)(
+            state.params, state.target_params, batch
+        )
+        updates, opt_state = optimizer.update(grads, state.opt_state, state.params)
+        params = optax.apply_updates(state.params, updates)
+        step = state.step + 1
+        target_params = optax.periodic_update(
+            params, state.target_params, step, config.target_update_every
+        )
+        new_state = state.replace(
+            params=params, target_params=target_params, opt_state=opt_state, step=step
+        )
+        metrics = {
+            "loss": loss,
+            "grad_norm": optax.global_norm(grads),
+            "epsilon": epsilon(new_state),
+            **aux,
+        }
+        return new_state, metrics
+
+    return Learner(
+        init=init, act=act, reset_exploration=reset_exploration, update=update, policy=policy
+    )

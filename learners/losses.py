@@ -1,0 +1,103 @@
+"""TD errors and losses (rlax-style names; leading batch axes are broadcast).
+
+Naming: ``q_tm1`` values at time t-1, ``a_tm1`` the action taken, ``r_t`` the reward received,
+``discount_t`` the bootstrap discount (gamma**n * (1 - terminated)), ``q_t``/``v_t`` values at t.
+Targets are wrapped in ``stop_gradient``: gradients flow only through the t-1 estimates.
+"""
+
+import jax
+import jax.numpy as jnp
+
+LOSS_KINDS = ("mse", "l1", "huber")
+
+
+def _select(q: jax.Array, a: jax.Array) -> jax.Array:
+    return jnp.take_along_axis(q, a[..., None].astype(jnp.int32), axis=-1)[..., 0]
+
+
+def q_learning_td_error(
+    q_tm1: jax.Array, a_tm1: jax.Array, r_t: jax.Array, discount_t: jax.Array, q_t: jax.Array
+) -> jax.Array:
+    """Q-learning TD error ``r_t + discount_t * max_a q_t[a] - q_tm1[a_tm1]``.
+
+    Args:
+        q_tm1: (..., num_actions) online Q values at t-1.
+        a_tm1: (...,) int actions taken at t-1.
+        r_t: (...,) rewards.
+        discount_t: (...,) bootstrap discounts.
+        q_t: (..., num_actions) target-network Q values at t.
+
+    Returns:
+        (...,) TD errors.
+    """
+    target = jax.lax.stop_gradient(r_t + discount_t * jnp.max(q_t, axis=-1))
+    return target - _select(q_tm1, a_tm1)
+
+
+def double_q_learning_td_error(
+    q_tm1: jax.Array,
+    a_tm1: jax.Array,
+    r_t: jax.Array,
+    discount_t: jax.Array,
+    q_t_value: jax.Array,
+    q_t_selector: jax.Array,
+) -> jax.Array:
+    """Double Q-learning TD error (van Hasselt et al., 2016).
+
+    ``r_t + discount_t * q_t_value[argmax q_t_selector] - q_tm1[a_tm1]``: the online network
+    selects the next action, the target network evaluates it.
+
+    Args:
+        q_tm1: (..., num_actions) online Q values at t-1.
+        a_tm1: (...,) int actions taken at t-1.
+        r_t: (...,) rewards.
+        discount_t: (...,) bootstrap discounts.
+        q_t_value: (..., num_actions) target-network Q values at t.
+        q_t_selector: (..., num_actions) online-network Q values at t.
+
+    Returns:
+        (...,) TD errors.
+    """
+    a_t = jnp.argmax(q_t_selector, axis=-1)
+    target = jax.lax.stop_gradient(r_t + discount_t * _select(q_t_value, a_t))
+    return target - _select(q_tm1, a_tm1)
+
+
+def td_error(v_tm1: jax.Array, r_t: jax.Array, discount_t: jax.Array, v_t: jax.Array) -> jax.Array:
+    """TD(0) error ``r_t + discount_t * v_t - v_tm1`` (e.g. v = Q(s, a) of DDPG's critic).
+
+    Args:
+        v_tm1: (...,) estimates at t-1.
+        r_t: (...,) rewards.
+        discount_t: (...,) bootstrap discounts.
+        v_t: (...,) target-network values at t.
+
+    Returns:
+        (...,) TD errors.
+    """
+    return jax.lax.stop_gradient(r_t + discount_t * v_t) - v_tm1
+
+
+def td_loss(td: jax.Array, kind: str = "mse") -> jax.Array:
+    """Mean loss over all TD errors.
+
+    Conventions follow PyTorch's losses, which the paper's implementation is assumed to use,
+    so learning rates carry over: ``"mse"`` is ``mean(td**2)`` (no 1/2 factor, as
+    ``nn.MSELoss``), ``"l1"`` is ``mean(|td|)``, ``"huber"`` is ``nn.SmoothL1Loss`` with
+    delta 1: ``mean(0.5 td**2 if |td| < 1 else |td| - 0.5)``.
+
+    Args:
+        td: (...) TD errors.
+        kind: one of ``LOSS_KINDS`` (static).
+
+    Returns:
+        () scalar loss.
+    """
+    if kind == "mse":
+        return jnp.mean(jnp.square(td))
+    if kind == "l1":
+        return jnp.mean(jnp.abs(td))
+    if kind == "huber":
+        abs_td = jnp.abs(td)
+        return jnp.mean(jnp.where(abs_td < 1.0, 0.5 * jnp.square(td), abs_td - 0.5))
+    raise ValueError(f"loss kind must be one of {LOSS_KINDS}, got {kind!r}")

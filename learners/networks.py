@@ -1,0 +1,82 @@
+"""Flax networks shared by the learners: MLP, Q-network, deterministic actor, critic."""
+
+from collections.abc import Sequence
+
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+
+DQN_HIDDEN = (64, 128)
+DDPG_HIDDEN = (400, 300)
+# Lillicrap et al. (2016) initialise the last layer of actor and critic in [-3e-3, 3e-3] so that
+# initial actions and Q values are near zero and the tanh of the actor is not saturated.
+LILLICRAP_FINAL_INIT = 3e-3
+
+
+def _uniform(scale: float):
+    def init(key, shape, dtype=jnp.float32):
+        return jax.random.uniform(key, shape, dtype, -scale, scale)
+
+    return init
+
+
+class MLP(nn.Module):
+    """ReLU multilayer perceptron with a linear output layer.
+
+    Attributes:
+        hidden: widths of the hidden layers.
+        out: width of the output layer.
+        out_init_scale: if set, the output layer's weights and biases are drawn from
+            U(-out_init_scale, out_init_scale); otherwise flax defaults (lecun normal, zero bias).
+    """
+
+    hidden: Sequence[int]
+    out: int
+    out_init_scale: float | None = None
+
+    @nn.compact
+    def __call__(self, x: jax.Array) -> jax.Array:
+        """Maps (..., D) to (..., out)."""
+        for width in self.hidden:
+            x = nn.relu(nn.Dense(width)(x))
+        if self.out_init_scale is None:
+            return nn.Dense(self.out)(x)
+        init = _uniform(self.out_init_scale)
+        return nn.Dense(self.out, kernel_init=init, bias_init=init)(x)
+
+
+class QNetwork(nn.Module):
+    """Discrete-action Q network: obs (..., D) -> Q values (..., num_actions)."""
+
+    num_actions: int
+    hidden: Sequence[int] = DQN_HIDDEN
+
+    @nn.compact
+    def __call__(self, obs: jax.Array) -> jax.Array:
+        return MLP(tuple(self.hidden), self.num_actions)(obs)
+
+
+class Actor(nn.Module):
+    """Deterministic policy: obs (..., D) -> action (..., action_dim) in [-bound, bound]."""
+
+    action_dim: int
+    action_bound: float
+    hidden: Sequence[int] = DDPG_HIDDEN
+    out_init_scale: float | None = LILLICRAP_FINAL_INIT
+
+    @nn.compact
+    def __call__(self, obs: jax.Array) -> jax.Array:
+        x = MLP(tuple(self.hidden), self.action_dim, self.out_init_scale)(obs)
+        return jnp.tanh(x) * self.action_bound
+
+
+class Critic(nn.Module):
+    """State-action value: (obs (..., D), action (..., A)) -> Q (...,)."""
+
+    hidden: Sequence[int] = DDPG_HIDDEN
+    out_init_scale: float | None = LILLICRAP_FINAL_INIT
+
+    @nn.compact
+    def __call__(self, obs: jax.Array, action: jax.Array) -> jax.Array:
+        x = jnp.concatenate([obs, action], axis=-1)
+        return MLP(tuple(self.hidden), 1, self.out_init_scale)(x)[..., 0]
