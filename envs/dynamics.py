@@ -6,7 +6,6 @@ Each tick the payload twist (vx, vy, omega) is the weighted least-squares fit to
 wheel-commanded velocity at its grip point, rolling being cheap and sideways slip expensive.
 """
 
-import jax
 import jax.numpy as jnp
 
 from jaxswarm.envs import geometry as geo
@@ -68,25 +67,42 @@ def grip_offsets(payload_angle, ring_angle):
 
 
 def _penetrations(bodies, body_radius, body_active, obstacles):
-    """Depth (B, M) and separating normals (B, M, 2) of every aggregate body against the world."""
-    cylinders, cylinder_active, piece_lo, piece_hi, static_discs, static_active = obstacles
-    wall_depth, wall_normal = geo.disc_arena_push(bodies, body_radius)
-    wall_normal = jnp.broadcast_to(wall_normal, wall_depth.shape + (2,))
+    """Depth (B, M) and separating normals, x and y (B, M) each, of the aggregate's bodies.
+
+    x and y stay in separate arrays so that vector units work along the contact axis.
+    """
+    cylinders, piece_lo, piece_hi, static_discs, static_active = obstacles
+    bx, by = bodies[:, 0:1], bodies[:, 1:2]  # (B, 1)
+    rb = body_radius[:, None]
+    hx, hy = geo.ARENA_HALF_EXTENT[0], geo.ARENA_HALF_EXTENT[1]
+    depths = [rb - (bx + hx), rb - (hx - bx), rb - (by + hy), rb - (hy - by)]
+    one, zero = jnp.ones_like(bx), jnp.zeros_like(bx)
+    normal_x = [one, -one, zero, zero]
+    normal_y = [zero, zero, one, -one]
 
     def discs(centres, radius, active):
-        depth, normal = geo.disc_disc_push(
-            bodies[:, None], body_radius[:, None], centres[None], radius
-        )
-        return depth * active[None], normal
+        qx, qy = bx - centres[None, :, 0], by - centres[None, :, 1]  # (B, M)
+        dist = jnp.sqrt(qx * qx + qy * qy + 1e-12)
+        depths.append((rb + radius - dist) * active[None])
+        normal_x.append(qx / dist)
+        normal_y.append(qy / dist)
 
-    cyl_depth, cyl_normal = discs(cylinders, geo.CYLINDER_RADIUS, cylinder_active)
-    rob_depth, rob_normal = discs(static_discs, geo.ROBOT_RADIUS, static_active)
-    box_depth, box_normal = geo.disc_box_push(
-        bodies[:, None], body_radius[:, None], piece_lo[None], piece_hi[None]
-    )
-    depth = jnp.concatenate([wall_depth, cyl_depth, rob_depth, box_depth], axis=1)
-    normal = jnp.concatenate([wall_normal, cyl_normal, rob_normal, box_normal], axis=1)
-    return depth * body_active[:, None], normal
+    if cylinders.shape[0]:
+        discs(cylinders, geo.CYLINDER_RADIUS, jnp.ones(cylinders.shape[0]))
+    discs(static_discs, geo.ROBOT_RADIUS, static_active)
+    if piece_lo is not None:
+        for k in range(piece_lo.shape[0]):
+            # Distance to a box is the distance to its nearest point; empty boxes are skipped.
+            cx = jnp.clip(bx, piece_lo[k, 0], piece_hi[k, 0])
+            cy = jnp.clip(by, piece_lo[k, 1], piece_hi[k, 1])
+            qx, qy = bx - cx, by - cy
+            dist = jnp.sqrt(qx * qx + qy * qy + 1e-12)
+            nonempty = jnp.all(piece_hi[k] > piece_lo[k])
+            depths.append(jnp.where(nonempty, rb - dist, 0.0))
+            normal_x.append(qx / dist)
+            normal_y.append(qy / dist)
+    depth = jnp.maximum(jnp.concatenate(depths, axis=1), 0.0) * body_active[:, None]
+    return depth, jnp.concatenate(normal_x, axis=1), jnp.concatenate(normal_y, axis=1)
 
 
 def resolve_contacts(bodies, body_radius, body_active, obstacles):
@@ -104,18 +120,19 @@ def resolve_contacts(bodies, body_radius, body_active, obstacles):
       shift (2,) to add to every body, and the residual depth () after it.
     """
 
-    def push(shift, _):
-        depth, normal = _penetrations(bodies + shift, body_radius, body_active, obstacles)
+    shift = jnp.zeros(2)
+    for _ in range(CONTACT_ITERATIONS):
+        depth, normal_x, normal_y = _penetrations(
+            bodies + shift, body_radius, body_active, obstacles
+        )
         flat = jnp.argmax(depth)
         deepest = depth.reshape(-1)[flat]
-        return shift + deepest * normal.reshape(-1, 2)[flat], None
-
-    shift, _ = jax.lax.scan(push, jnp.zeros(2), None, length=CONTACT_ITERATIONS)
-    depth, _ = _penetrations(bodies + shift, body_radius, body_active, obstacles)
+        normal = jnp.stack([normal_x.reshape(-1)[flat], normal_y.reshape(-1)[flat]])
+        shift = shift + deepest * normal
+    depth, _, _ = _penetrations(bodies + shift, body_radius, body_active, obstacles)
     return shift, jnp.max(depth)
 
 
 def max_penetration(bodies, body_radius, body_active, obstacles):
     """Deepest overlap of the aggregate with the world, metres (0 when nothing overlaps)."""
-    depth, _ = _penetrations(bodies, body_radius, body_active, obstacles)
-    return jnp.max(depth)
+    return jnp.max(_penetrations(bodies, body_radius, body_active, obstacles)[0])

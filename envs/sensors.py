@@ -1,7 +1,7 @@
 """The foot-bot's 24 proximity rays.
 
 Each ray starts on the robot's body surface at 7.5 + 15 k degrees from its heading and reports the
-nearest of walls, cylinders, gate pieces, other robots (gripping or failed) and the payload.
+nearest of walls, cylinders, gate pieces and other robots (gripping or failed).
 """
 
 import jax.numpy as jnp
@@ -33,44 +33,56 @@ def reading(distance, proximity_range, model):
     return jnp.where(distance <= proximity_range, jnp.clip(value, 0.0, 1.0), 0.0)
 
 
-def ray_distances(robot_pos, robot_heading, payload_pos, layout, discs, disc_radius):
-    """Distance along each robot's rays to the nearest thing, metres.
+def ray_distances(robot_pos, robot_heading, layout, has_gate=True):
+    """Distance along each robot's rays to the nearest wall, obstacle or other robot, metres.
+
+    The payload is left out on purpose: a ray more than 56.4 deg from the direction to the payload
+    passes it by (its centre lies 0.6 |sin(angle)| > 0.5 m from the ray's line), and every ray within
+    60 deg is zeroed anyway (`payload_facing`). Components are kept in separate arrays so that the
+    innermost axis is a long one for the vector units, not a pair (x, y).
 
     Args:
-      robot_pos: (N, 2) centres of every robot (attached or failed).
+      robot_pos: (N, 2) centres of every robot (gripping or failed); robot i never sees itself.
       robot_heading: (N,) radians.
-      payload_pos: (2,) payload centre.
       layout: the episode's `Layout`.
-      discs: (N, 2) robot centres that rays can hit; robot i never hits disc i.
-      disc_radius: (N,) radii (0 disables a disc).
+      has_gate: static; False skips the gate's pieces.
 
     Returns:
-      (N, 24) distances from the body surface (FAR when nothing is hit in the arena).
+      (N, 24) distances from the body surface (geo.FAR when nothing is hit).
     """
     angle = robot_heading[:, None] + RAY_ANGLES[None]  # (N, 24)
-    direction = geo.unit(angle)  # (N, 24, 2)
-    origin = robot_pos[:, None] + geo.ROBOT_RADIUS * direction
+    dx, dy = jnp.cos(angle), jnp.sin(angle)
+    px, py = robot_pos[:, 0:1], robot_pos[:, 1:2]  # (N, 1)
+    r = geo.ROBOT_RADIUS
 
-    num_robots = robot_pos.shape[0]
-    not_self = ~jnp.eye(num_robots, dtype=bool)  # (N, N)
-    to_robots = geo.ray_disc(
-        origin[:, :, None], direction[:, :, None], discs[None, None], disc_radius[None, None]
-    )  # (N, 24, N)
-    to_robots = jnp.where(not_self[:, None, :] & (disc_radius > 0)[None, None], to_robots, geo.FAR)
-    nearest = jnp.min(to_robots, axis=-1)
-    nearest = jnp.minimum(nearest, geo.ray_disc(origin, direction, payload_pos, geo.PAYLOAD_RADIUS))
-    nearest = jnp.minimum(nearest, geo.ray_arena(origin, direction))
+    def to_discs(centres, radius, exclude_self):
+        qx = px - centres[None, :, 0]  # (N, M): robot centre relative to disc centre
+        qy = py - centres[None, :, 1]
+        # With the ray origin o = p + r d: b = d.(o - c) = s + r, |o - c|^2 = |q|^2 + 2 r s + r^2.
+        s = dx[:, :, None] * qx[:, None, :] + dy[:, :, None] * qy[:, None, :]  # (N, 24, M)
+        b = s + r
+        c = (qx * qx + qy * qy)[:, None, :] + 2 * r * s + (r * r - radius * radius)
+        disc = b * b - c
+        t = -b - jnp.sqrt(jnp.maximum(disc, 0.0))
+        hit = jnp.where(c <= 0.0, 0.0, jnp.where((disc > 0.0) & (t >= 0.0), t, geo.FAR))
+        if exclude_self:
+            hit = jnp.where(jnp.eye(centres.shape[0], dtype=bool)[:, None, :], geo.FAR, hit)
+        return jnp.min(hit, axis=-1)
+
+    nearest = to_discs(robot_pos, geo.ROBOT_RADIUS, exclude_self=True)
     if layout.cylinders.shape[0]:
-        to_cylinders = geo.ray_disc(
-            origin[:, :, None], direction[:, :, None], layout.cylinders[None, None],
-            geo.CYLINDER_RADIUS,
-        )
-        nearest = jnp.minimum(nearest, jnp.min(to_cylinders, axis=-1))
-    to_gate = geo.ray_box(
-        origin[:, :, None], direction[:, :, None], layout.gate_lo[None, None],
-        layout.gate_hi[None, None],
-    )
-    return jnp.minimum(nearest, jnp.min(to_gate, axis=-1))
+        nearest = jnp.minimum(nearest, to_discs(layout.cylinders, geo.CYLINDER_RADIUS, False))
+    ox, oy = px + r * dx, py + r * dy
+    hx, hy = geo.ARENA_HALF_EXTENT[0], geo.ARENA_HALF_EXTENT[1]
+    ax, ay = jnp.maximum(jnp.abs(dx), 1e-9), jnp.maximum(jnp.abs(dy), 1e-9)
+    to_walls = jnp.minimum((hx - jnp.sign(dx) * ox) / ax, (hy - jnp.sign(dy) * oy) / ay)
+    nearest = jnp.minimum(nearest, jnp.maximum(to_walls, 0.0))
+    if has_gate:
+        origin = jnp.stack([ox, oy], axis=-1)[:, :, None]
+        direction = jnp.stack([dx, dy], axis=-1)[:, :, None]
+        to_gate = geo.ray_box(origin, direction, layout.gate_lo[None, None], layout.gate_hi[None, None])
+        nearest = jnp.minimum(nearest, jnp.min(to_gate, axis=-1))
+    return nearest
 
 
 def payload_facing(robot_pos, robot_heading, payload_pos, half_angle):

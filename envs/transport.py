@@ -87,6 +87,7 @@ class TeamView:
 class StepInfo:
     final_obs: jax.Array  # (N, 31) observation of the state reached, before any auto-reset
     final_team: TeamView  # team view of that state
+    team: TeamView  # team view of the state returned (the next episode's first after a reset)
     heading_change: jax.Array  # () radians the aggregate turned this tick (the GSP label)
     attached: jax.Array  # (N,) bool, robots that gripped during this tick (transitions to keep)
     payload_pos: jax.Array  # (2,) payload centre reached, before any auto-reset
@@ -170,7 +171,7 @@ class CollectiveTransport:
     def reset(self, key, params: EnvParams):
         """key -> (obs (N, 31), state)."""
         state = self._initial_state(key, params)
-        obs, readings = self._observe(state, params)
+        obs, _ = self._observe(state, params)
         return obs, state
 
     def _initial_state(self, key, params):
@@ -218,12 +219,7 @@ class CollectiveTransport:
         """(N, 24) proximity readings with the payload-facing rays zeroed."""
         attached = self.attached(state)
         distance = sensors.ray_distances(
-            state.robot_pos,
-            state.robot_heading,
-            state.payload_pos,
-            state.layout,
-            state.robot_pos,
-            jnp.full((self.num_robots,), geo.ROBOT_RADIUS),
+            state.robot_pos, state.robot_heading, state.layout, self.has_gate
         )
         value = sensors.reading(distance, params.proximity_range, params.proximity_model)
         facing = sensors.payload_facing(
@@ -271,24 +267,39 @@ class CollectiveTransport:
         Returns (obs, state, reward, terminated, truncated, info): obs and state are the next
         episode's first ones when the episode ended; `info.final_obs` keeps the last observation.
         """
+        final_obs, next_state, reward, terminated, truncated, info = self.step_no_reset(
+            state, action, params
+        )
+        reset_state = self._initial_state(key, params)
+        reset_obs, reset_readings = self._observe(reset_state, params)
+        done = terminated | truncated
+        state = jax.tree.map(lambda r, s: jnp.where(done, r, s), reset_state, next_state)
+        obs = jnp.where(done, reset_obs, final_obs)
+        team = jax.tree.map(
+            lambda r, s: jnp.where(done, r, s),
+            self.team_view(reset_state, params, reset_readings),
+            info.final_team,
+        )
+        return obs, state, reward, terminated, truncated, info.replace(team=team)
+
+    def step_no_reset(self, state: EnvState, action, params: EnvParams):
+        """One tick without auto-reset (evaluation uses it); same returns as `step`."""
         next_state, heading_change, attached = self._move(state, action, params)
-        final_obs, readings = self._observe(next_state, params)
+        obs, readings = self._observe(next_state, params)
         reward = self._reward(state, next_state, readings, params)
         goal = jnp.asarray(params.goal, jnp.float32)
         terminated = jnp.linalg.norm(next_state.payload_pos - goal) < params.goal_radius
         truncated = (next_state.time >= params.max_steps) & ~terminated
+        team = self.team_view(next_state, params, readings)
         info = StepInfo(
-            final_obs=final_obs,
-            final_team=self.team_view(next_state, params, readings),
+            final_obs=obs,
+            final_team=team,
+            team=team,
             heading_change=heading_change,
             attached=attached,
             payload_pos=next_state.payload_pos,
         )
-        reset_state = self._initial_state(key, params)
-        done = terminated | truncated
-        state = jax.tree.map(lambda r, s: jnp.where(done, r, s), reset_state, next_state)
-        obs = jnp.where(done, self._observe(reset_state, params)[0], final_obs)
-        return obs, state, reward, terminated, truncated, info
+        return obs, next_state, reward, terminated, truncated, info
 
     def _move(self, state, action, params):
         """Applies the wheel changes and moves the aggregate: -> (state, heading change, attached)."""
@@ -342,9 +353,8 @@ class CollectiveTransport:
         layout = state.layout
         return (
             layout.cylinders,
-            jnp.ones(layout.cylinders.shape[0]),
-            layout.gate_lo,
-            layout.gate_hi,
+            layout.gate_lo if self.has_gate else None,
+            layout.gate_hi if self.has_gate else None,
             state.robot_pos,
             (~attached).astype(jnp.float32),
         )

@@ -73,3 +73,8 @@ def check_hidden(name: str, value: Any) -> None:
         isinstance(value, tuple) and value and all(isinstance(w, int) and w > 0 for w in value)
     ):
         raise ValueError(f"{name}={value!r} must be a non-empty tuple of positive ints")
+
+
+def global_norm(tree: chex.ArrayTree) -> jax.Array:
+    """L2 norm of all leaves together (optax renames its helper across versions)."""
+    return jnp.sqrt(sum(jnp.sum(jnp.square(x)) for x in jax.tree.leaves(tree)))

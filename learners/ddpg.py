@@ -19,6 +19,7 @@ from .base import (
     check_choice,
     check_hidden,
     check_range,
+    global_norm,
 )
 from .dqn import make_optimizer
 from .exploration import gaussian_noise, ou_init, ou_reset, ou_step
@@ -252,7 +253,7 @@ def make_ddpg(
             "critic_loss": critic_loss,
             "actor_loss": actor_loss,
             "actor_updated": do_actor,
-            "critic_grad_norm": optax.global_norm(grads),
+            "critic_grad_norm": global_norm(grads),
             **aux,
         }
         return new_state, metrics

@@ -14,6 +14,7 @@ from .base import (
     check_choice,
     check_hidden,
     check_range,
+    global_norm,
 )
 from .exploration import epsilon_greedy, linear_epsilon
 from .losses import LOSS_KINDS, double_q_learning_td_error, q_learning_td_error, td_loss
@@ -155,7 +156,7 @@ def make_dqn(config: DQNConfig, obs_dim: int, num_actions: int = 9) -> Learner:
         )
         metrics = {
             "loss": loss,
-            "grad_norm": optax.global_norm(grads),
+            "grad_norm": global_norm(grads),
             "epsilon": epsilon(new_state),
             **aux,
         }

@@ -1,0 +1,112 @@
+"""Steady-state environment throughput: a scanned random-action rollout, compile time apart.
+
+    python -m benchmarks.env_throughput [--batches 1 64 1024 4096] [--ticks 200] [--compare]
+
+One JSON object per batch size (env_steps_per_s counts environment ticks, robot_steps_per_s robot
+ticks). With --compare (needs the [compare] extra) VMAS's "transport" scenario runs at the same batch
+sizes in the same process and the ratio is printed.
+"""
+
+import argparse
+import time
+
+import jax
+import jax.numpy as jnp
+
+from benchmarks.common import emit, environment_record
+from jaxswarm.envs import CollectiveTransport
+
+
+def make_rollout(env, params, num_envs, num_ticks):
+    def rollout(key):
+        key_reset, key_run = jax.random.split(key)
+        obs, state = jax.vmap(env.reset, in_axes=(0, None))(
+            jax.random.split(key_reset, num_envs), params
+        )
+
+        def tick(carry, key):
+            state, total = carry
+            key_act, key_step = jax.random.split(key)
+            action = jax.random.uniform(
+                key_act, (num_envs, env.num_robots, 2),
+                minval=-params.max_wheel_delta, maxval=params.max_wheel_delta,
+            )
+            obs, state, reward, terminated, truncated, _ = jax.vmap(
+                env.step, in_axes=(0, 0, 0, None)
+            )(jax.random.split(key_step, num_envs), state, action, params)
+            return (state, total + jnp.sum(reward) + jnp.sum(obs[..., -1])), None
+
+        (state, total), _ = jax.lax.scan(
+            tick, (state, jnp.zeros(())), jax.random.split(key_run, num_ticks)
+        )
+        return total
+
+    return jax.jit(rollout)
+
+
+def measure(fn, key, repeats=3):
+    start = time.perf_counter()
+    jax.block_until_ready(fn(key))
+    first = time.perf_counter() - start
+    best = float("inf")
+    for i in range(repeats):
+        start = time.perf_counter()
+        jax.block_until_ready(fn(jax.random.fold_in(key, i + 1)))
+        best = min(best, time.perf_counter() - start)
+    return first - best, best
+
+
+def vmas_rate(num_envs, num_ticks):
+    import torch
+    import vmas
+
+    env = vmas.make_env("transport", num_envs=num_envs, device="cpu", continuous_actions=True,
+                        n_agents=4, seed=0)
+    env.reset()
+    actions = [torch.zeros((num_envs, 2)) for _ in range(4)]
+    for _ in range(5):
+        env.step(actions)
+    start = time.perf_counter()
+    for _ in range(num_ticks):
+        env.step([torch.rand((num_envs, 2)) * 2 - 1 for _ in range(4)])
+    return num_envs * num_ticks / (time.perf_counter() - start)
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--batches", type=int, nargs="+", default=[1, 64, 1024, 4096])
+    parser.add_argument("--ticks", type=int, default=200)
+    parser.add_argument("--robots", type=int, default=4)
+    parser.add_argument("--obstacles", default="2")
+    parser.add_argument("--compare", action="store_true")
+    parser.add_argument("--out", default=None, help="append JSON lines to this file")
+    args = parser.parse_args(argv)
+    env = CollectiveTransport(args.robots, args.obstacles)
+    params = env.default_params
+    base = environment_record()
+    for num_envs in args.batches:
+        ticks = args.ticks if num_envs > 1 else max(args.ticks, 2000)
+        fn = make_rollout(env, params, num_envs, ticks)
+        compile_s, run_s = measure(fn, jax.random.key(0))
+        rate = num_envs * ticks / run_s
+        record = {
+            "benchmark": "env_throughput",
+            "batch": num_envs,
+            "ticks": ticks,
+            "num_robots": args.robots,
+            "obstacles": args.obstacles,
+            "sensors": True,
+            "env_steps_per_s": rate,
+            "robot_steps_per_s": rate * args.robots,
+            "compile_s": compile_s,
+            "steady_s": run_s,
+            **base,
+        }
+        if args.compare:
+            record["vmas_transport_env_steps_per_s"] = vmas_rate(num_envs, min(ticks, 100))
+            record["ratio_vs_vmas"] = rate / record["vmas_transport_env_steps_per_s"]
+        emit(record, args.out)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,193 @@
+"""Typed, frozen run configuration: defaults are the paper's; `fast_config` is the CLI's default.
+
+Every field can be set from the command line as `--set section.field=value` (see `override`).
+"""
+
+import dataclasses
+import json
+from typing import Any
+
+from jaxswarm.envs import EnvParams
+from jaxswarm.envs.transport import OBSTACLES
+from jaxswarm.learners import DDPGConfig, DQNConfig, GSPConfig, td3_config
+from jaxswarm.methods import METHODS
+
+ALGOS = ("dqn", "ddqn", "ddpg", "td3")
+DISCRETE_ALGOS = ("dqn", "ddqn")
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+    """One training run (a batch of environments, one shared policy, optionally GSP).
+
+    Attributes:
+      algo: "dqn", "ddqn", "ddpg" or "td3".
+      method: "ic", "gk" or "gsp" (SPEC section 2).
+      obstacles: "0", "2", "4" or "gate".
+      num_robots: robots around the payload.
+      num_envs: environments stepped together; each tick adds num_envs * num_robots transitions.
+      total_ticks: ticks of the whole batch (env steps = total_ticks * num_envs).
+      updates_per_tick: learning iterations per tick (the paper: 1).
+      learning_starts: ticks of acting before the first update.
+      reward_scale: multiplies every stored reward (1 = the paper).
+      gate_curriculum: shrink the gate's opening from gate_start_opening by gate_shrink every
+        gate_every finished episodes (counted over the batch) down to env.gate_opening.
+      gsp_label_scale: the GSP label is heading change (radians per tick) times this, so that
+        it spans about [-1, 1] (the top turn rate is ~0.017 rad per tick at 10 cm/s).
+      chunk_ticks: ticks per compiled chunk; between chunks the CLI reports and checkpoints.
+      eval_every: chunks between greedy evaluations on the test layouts (0: only at the end).
+    """
+
+    algo: str = "td3"
+    method: str = "gsp"
+    obstacles: str = "2"
+    num_robots: int = 4
+    num_envs: int = 1
+    total_ticks: int = 1_000_000
+    updates_per_tick: int = 1
+    learning_starts: int = 100
+    reward_scale: float = 1.0
+    gate_curriculum: bool = True
+    gate_start_opening: float = 9.7
+    gate_shrink: float = 0.5
+    gate_every: int = 50
+    gsp_label_scale: float = 60.0
+    chunk_ticks: int = 2000
+    eval_every: int = 0
+    env: EnvParams = dataclasses.field(default_factory=EnvParams)
+    dqn: DQNConfig = dataclasses.field(default_factory=DQNConfig)
+    ddqn: DQNConfig = dataclasses.field(default_factory=lambda: DQNConfig(double=True))
+    ddpg: DDPGConfig = dataclasses.field(default_factory=DDPGConfig)
+    td3: DDPGConfig = dataclasses.field(default_factory=td3_config)
+    gsp: GSPConfig = dataclasses.field(default_factory=GSPConfig)
+
+    def __post_init__(self):
+        _choice("algo", self.algo, ALGOS)
+        _choice("method", self.method, METHODS)
+        _choice("obstacles", self.obstacles, OBSTACLES)
+        _int_at_least("num_robots", self.num_robots, 1)
+        if self.num_robots > 16:
+            raise ValueError(f"num_robots={self.num_robots} is out of range; allowed 1..16")
+        if self.method == "gk" and self.num_robots < 2:
+            raise ValueError("method='gk' needs num_robots >= 2: there are no others to know")
+        _int_at_least("num_envs", self.num_envs, 1)
+        _int_at_least("total_ticks", self.total_ticks, 0)
+        _int_at_least("updates_per_tick", self.updates_per_tick, 0)
+        _int_at_least("learning_starts", self.learning_starts, 0)
+        _int_at_least("chunk_ticks", self.chunk_ticks, 1)
+        _int_at_least("gate_every", self.gate_every, 1)
+        _int_at_least("eval_every", self.eval_every, 0)
+        if not self.reward_scale > 0:
+            raise ValueError(f"reward_scale={self.reward_scale} is out of range; allowed > 0")
+        if not self.gsp_label_scale > 0:
+            raise ValueError(f"gsp_label_scale={self.gsp_label_scale} is out of range; allowed > 0")
+        if self.num_envs * self.num_robots > self.learner.buffer_size:
+            raise ValueError(
+                f"{self.algo}.buffer_size={self.learner.buffer_size} is smaller than one tick's "
+                f"transitions (num_envs * num_robots = {self.num_envs * self.num_robots})"
+            )
+
+    @property
+    def learner(self) -> DQNConfig | DDPGConfig:
+        """The hyperparameters of the chosen algorithm."""
+        return getattr(self, self.algo)
+
+    @property
+    def discrete(self) -> bool:
+        return self.algo in DISCRETE_ALGOS
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), indent=2, default=str)
+
+
+def _choice(name, value, allowed):
+    if value not in allowed:
+        raise ValueError(f"{name}={value!r} is not allowed; choose one of {allowed}")
+
+
+def _int_at_least(name, value, low):
+    if not isinstance(value, int) or isinstance(value, bool) or value < low:
+        raise ValueError(f"{name}={value!r} is out of range; allowed integers >= {low}")
+
+
+def fast_config(**fields) -> TrainConfig:
+    """The CLI's default: what makes this task learnable in minutes on two CPU cores.
+
+    Each deviation from the paper is a field (docs/FIDELITY.md lists them with the reasons):
+    the progress reward instead of the paper's direction-only one, a wheel change bound of
+    1 cm/s per tick (the authors' code) instead of 0.1, gamma 0.99, 32 environments, larger
+    batches, smaller networks and a shorter episode of updates-per-tick.
+    """
+    base = TrainConfig(
+        num_envs=32,
+        total_ticks=60_000,
+        learning_starts=500,
+        reward_scale=1.0,
+        env=EnvParams(reward="progress", max_wheel_delta=1.0, progress_scale=100.0),
+        td3=td3_config(gamma=0.99, batch_size=256, buffer_size=500_000, hidden=(256, 256),
+                       actor_lr=3e-4, critic_lr=3e-4, tau=5e-3, critic_weight_decay=0.0,
+                       exploration="gaussian", gaussian_std=0.2),
+        ddpg=DDPGConfig(gamma=0.99, batch_size=256, buffer_size=500_000, hidden=(256, 256),
+                        actor_lr=3e-4, critic_lr=3e-4, tau=5e-3, critic_weight_decay=0.0,
+                        exploration="gaussian", gaussian_std=0.2),
+        dqn=DQNConfig(gamma=0.99, batch_size=256, buffer_size=500_000, lr=3e-4,
+                      epsilon_decay=1.0 / 20_000, epsilon_end=0.05, target_update_every=500),
+        ddqn=DQNConfig(gamma=0.99, batch_size=256, buffer_size=500_000, lr=3e-4, double=True,
+                       epsilon_decay=1.0 / 20_000, epsilon_end=0.05, target_update_every=500),
+        gsp=GSPConfig(mode="ddpg", hidden=(64, 64), buffer_size=100_000, batch_size=256),
+    )
+    return override(base, fields) if fields else base
+
+
+def paper_config(**fields) -> TrainConfig:
+    """The paper's hyperparameters and reward (SPEC sections 4 and 9), one environment."""
+    base = TrainConfig()
+    return override(base, fields) if fields else base
+
+
+PRESETS = {"fast": fast_config, "paper": paper_config}
+
+
+def _convert(text: str, current: Any, name: str):
+    """Parses a command-line value to the type of the field's current value."""
+    try:
+        if isinstance(current, bool):
+            if text.lower() in ("1", "true", "yes", "on"):
+                return True
+            if text.lower() in ("0", "false", "no", "off"):
+                return False
+            raise ValueError
+        if isinstance(current, int):
+            return int(float(text)) if float(text).is_integer() else int(text)
+        if isinstance(current, float):
+            return float(text)
+        if isinstance(current, tuple) or current is None:
+            value = json.loads(text)
+            return tuple(value) if isinstance(value, list) else value
+        return text
+    except ValueError:
+        kind = type(current).__name__
+        raise ValueError(f"{name}={text!r} is not a valid {kind}") from None
+
+
+def override(config, fields: dict):
+    """A copy of a (nested) frozen config with dotted fields replaced: {"td3.gamma": 0.9}."""
+    direct, nested = {}, {}
+    names = {f.name for f in dataclasses.fields(config)}
+    for key, value in fields.items():
+        head, _, rest = key.partition(".")
+        if head not in names:
+            raise ValueError(
+                f"unknown config field {key!r}; fields of {type(config).__name__}: {sorted(names)}"
+            )
+        if rest:
+            nested.setdefault(head, {})[rest] = value
+        else:
+            current = getattr(config, head)
+            direct[head] = _convert(value, current, key) if isinstance(value, str) else value
+    for head, sub in nested.items():
+        direct[head] = override(getattr(config, head), sub)
+    return dataclasses.replace(config, **direct)

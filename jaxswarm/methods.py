@@ -1,0 +1,59 @@
+"""The three ways of coordinating: what is appended to each robot's own observation.
+
+- "ic", implicit communication: nothing; robots feel each other only through the payload.
+- "gk", global knowledge: for every other robot j, (x_j, y_j, vx_j, vy_j) in the world frame,
+  positions / 15 m and velocities / 0.1 m/s; a failed robot's values are 0.
+- "gsp", global state prediction: the GSP network's predicted heading change (one value).
+"""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxswarm.envs import OBS_DIM, TeamView
+from jaxswarm.envs.transport import POSITION_SCALE, SPEED_SCALE
+
+METHODS = ("ic", "gk", "gsp")
+
+
+def input_dim(method: str, num_robots: int) -> int:
+    """Size of the policy input of one robot."""
+    return OBS_DIM + {"ic": 0, "gk": 4 * (num_robots - 1), "gsp": 1}[method]
+
+
+def _others(num_robots):
+    """(N, N-1) static indices: row i lists every robot but i, in order."""
+    return np.array([[j for j in range(num_robots) if j != i] for i in range(num_robots)])
+
+
+def gk_features(team: TeamView) -> jax.Array:
+    """(N, 4(N-1)) the others' world positions and wheel velocities, seen by each robot."""
+    num_robots = team.robot_pos.shape[-2]
+    per_robot = jnp.concatenate(
+        [team.robot_pos / POSITION_SCALE, team.robot_vel / SPEED_SCALE], axis=-1
+    ) * team.attached[:, None]
+    if num_robots == 1:
+        return jnp.zeros((1, 0))
+    return per_robot[_others(num_robots)].reshape(num_robots, -1)
+
+
+def policy_input(method: str, obs, team: TeamView, gsp_prediction=None) -> jax.Array:
+    """One place that builds every robot's policy input.
+
+    Args:
+      method: "ic", "gk" or "gsp".
+      obs: (N, 31) the environment's observations.
+      team: the `TeamView` of the same state.
+      gsp_prediction: () the GSP network's output for this state (method "gsp" only).
+
+    Returns:
+      (N, input_dim(method, N)) float32.
+    """
+    if method == "ic":
+        return obs
+    if method == "gk":
+        return jnp.concatenate([obs, gk_features(team)], axis=-1)
+    if method == "gsp":
+        column = jnp.broadcast_to(gsp_prediction, (obs.shape[0], 1)).astype(obs.dtype)
+        return jnp.concatenate([obs, column], axis=-1)
+    raise ValueError(f"method={method!r} is not allowed; choose one of {METHODS}")

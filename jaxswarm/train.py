@@ -1,0 +1,261 @@
+"""A-CTDE training as one scanned program: `make_train(config) -> Trainer`.
+
+Every tick, for a batch of environments: the shared policy acts once per robot on that robot's
+own input, the environments step, every attached robot's transition goes into one replay buffer,
+the policy learns `updates_per_tick` times, and (method "gsp") the GSP network stores
+(broadcasts, heading change) and learns once. `jax.jit(jax.vmap(trainer.train))(keys)` trains
+independent seeds in one program; the CLI runs `run_chunk` repeatedly instead, to report and
+checkpoint between chunks.
+"""
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+from jaxswarm import evaluation, methods
+from jaxswarm.config import TrainConfig
+from jaxswarm.envs import CollectiveTransport, EnvState, TeamView, discrete_to_wheel_delta
+from jaxswarm.learners import (
+    GSPState,
+    LearnerState,
+    ReplayState,
+    Transition,
+    make_ddpg,
+    make_dqn,
+    make_gsp,
+    replay_add,
+    replay_init,
+    replay_sample,
+)
+
+
+@struct.dataclass
+class ChunkStats:
+    """Sums over the ticks since the last `run_chunk` began (the driver turns them into rates)."""
+
+    episodes: jax.Array  # () int32 episodes finished
+    successes: jax.Array  # () int32 of which terminated at the goal
+    reward: jax.Array  # () float32 sum of rewards of attached robots
+    transitions: jax.Array  # () int32 robot transitions stored
+    loss: jax.Array  # () float32 sum of the learner's critic/TD loss over updates
+    gsp_loss: jax.Array  # () float32 sum of GSP's prediction MSE (scaled label units) over updates
+    updates: jax.Array  # () int32 learning iterations done
+
+
+@struct.dataclass
+class TrainCarry:
+    learner: LearnerState
+    replay: ReplayState
+    gsp: GSPState | jax.Array  # the GSP predictor, or a placeholder () when method != "gsp"
+    env_state: EnvState  # leading (num_envs,)
+    obs: jax.Array  # (num_envs, N, 31) current observations
+    team: TeamView  # leading (num_envs,)
+    gate_opening: jax.Array  # () metres, the curriculum's current opening
+    episodes: jax.Array  # () int32 episodes finished since the start (drives the curriculum)
+    tick: jax.Array  # () int32 ticks done
+    key: jax.Array
+    stats: ChunkStats
+
+
+def _zero_stats():
+    zero_i, zero_f = jnp.zeros((), jnp.int32), jnp.zeros((), jnp.float32)
+    return ChunkStats(zero_i, zero_i, zero_f, zero_i, zero_f, zero_f, zero_i)
+
+
+class Trainer(NamedTuple):
+    init: callable  # key -> TrainCarry
+    run_chunk: callable  # (carry, num_ticks static) -> carry with fresh stats summed over it
+    train: callable  # key -> TrainCarry after config.total_ticks
+    policy: callable  # carry -> evaluation.Policy (greedy, for any environment of the config)
+    env: CollectiveTransport
+    config: TrainConfig
+
+
+def make_learner(config: TrainConfig, obs_dim: int):
+    if config.discrete:
+        return make_dqn(config.learner, obs_dim)
+    return make_ddpg(config.learner, obs_dim, 2, config.env.max_wheel_delta)
+
+
+def make_train(config: TrainConfig) -> Trainer:
+    env = CollectiveTransport(config.num_robots, config.obstacles)
+    env_params = env.check_params(config.env)
+    num_envs, num_robots = config.num_envs, config.num_robots
+    num_actors = num_envs * num_robots
+    obs_dim = methods.input_dim(config.method, num_robots)
+    learner = make_learner(config, obs_dim)
+    use_gsp = config.method == "gsp"
+    gsp = make_gsp(config.gsp, num_robots) if use_gsp else None
+    batch_size = config.learner.batch_size
+    curriculum = config.obstacles == "gate" and config.gate_curriculum
+
+    def gsp_prediction(gsp_state, broadcast):
+        """(E, N) broadcasts -> (E,) predictions (zeros unless method is "gsp")."""
+        if not use_gsp:
+            return jnp.zeros(broadcast.shape[:-1])
+        return gsp.predict(gsp_state, broadcast)
+
+    def inputs(gsp_state, obs, team):
+        """(E, N, 31) -> (E, N, D) policy inputs, one place for every method."""
+        prediction = gsp_prediction(gsp_state, team.broadcast)
+        return jax.vmap(lambda o, t, p: methods.policy_input(config.method, o, t, p))(
+            obs, team, prediction
+        )
+
+    def wheel_delta(action):
+        if config.discrete:
+            return discrete_to_wheel_delta(action, env_params.max_wheel_delta)
+        return action
+
+    def opening(episodes):
+        if not curriculum:
+            return jnp.asarray(env_params.gate_opening, jnp.float32)
+        shrunk = config.gate_start_opening - config.gate_shrink * (episodes // config.gate_every)
+        return jnp.maximum(shrunk, env_params.gate_opening).astype(jnp.float32)
+
+    def init(key) -> TrainCarry:
+        key, key_learner, key_gsp, key_env = jax.random.split(key, 4)
+        learner_state = learner.init(key_learner, jnp.zeros((obs_dim,)), num_actors)
+        action_example = (
+            jnp.zeros((), jnp.int32) if config.discrete else jnp.zeros((2,), jnp.float32)
+        )
+        example = Transition(
+            obs=jnp.zeros((obs_dim,)),
+            action=action_example,
+            reward=jnp.zeros(()),
+            next_obs=jnp.zeros((obs_dim,)),
+            terminated=jnp.zeros((), bool),
+            num_steps=jnp.ones((), jnp.int32),
+        )
+        gate_opening = opening(jnp.zeros((), jnp.int32))
+        params = env_params.replace(gate_opening=gate_opening)
+        obs, env_state = jax.vmap(env.reset, in_axes=(0, None))(
+            jax.random.split(key_env, num_envs), params
+        )
+        team = jax.vmap(env.team_view, in_axes=(0, None))(env_state, params)
+        return TrainCarry(
+            learner=learner_state,
+            replay=replay_init(example, config.learner.buffer_size),
+            gsp=gsp.init(key_gsp) if use_gsp else jnp.zeros(()),
+            env_state=env_state,
+            obs=obs,
+            team=team,
+            gate_opening=gate_opening,
+            episodes=jnp.zeros((), jnp.int32),
+            tick=jnp.zeros((), jnp.int32),
+            key=key,
+            stats=_zero_stats(),
+        )
+
+    def learn(key, carry: TrainCarry):
+        """`updates_per_tick` learning iterations of the policy, one of GSP."""
+
+        def one_update(learner_state, key):
+            key_sample, key_update = jax.random.split(key)
+            batch = replay_sample(key_sample, carry.replay, batch_size)
+            learner_state, metrics = learner.update(key_update, learner_state, batch)
+            # DQN reports "loss", DDPG/TD3 "critic_loss": the TD loss either way.
+            return learner_state, metrics["loss"] if "loss" in metrics else metrics["critic_loss"]
+
+        key_updates, key_gsp = jax.random.split(key)
+        learner_state, losses = jax.lax.scan(
+            one_update, carry.learner, jax.random.split(key_updates, config.updates_per_tick)
+        )
+        gsp_state, gsp_loss = carry.gsp, jnp.zeros(())
+        if use_gsp:
+            gsp_state, gsp_metrics = gsp.update(key_gsp, carry.gsp)
+            gsp_loss = gsp_metrics["prediction_mse"]
+        return learner_state, gsp_state, jnp.sum(losses), gsp_loss
+
+    def tick(carry: TrainCarry, _):
+        key, key_act, key_step, key_learn = jax.random.split(carry.key, 4)
+        params = env_params.replace(gate_opening=carry.gate_opening)
+        x = inputs(carry.gsp, carry.obs, carry.team)  # (E, N, D)
+        action, learner_state = learner.act(
+            key_act, carry.learner, x.reshape(num_actors, obs_dim), True
+        )
+        delta = wheel_delta(action).reshape(num_envs, num_robots, 2)
+        obs, env_state, reward, terminated, truncated, info = jax.vmap(
+            env.step, in_axes=(0, 0, 0, None)
+        )(jax.random.split(key_step, num_envs), carry.env_state, delta, params)
+
+        # The transition's next input is the state reached, before any auto-reset.
+        next_x = inputs(carry.gsp, info.final_obs, info.final_team)
+        stored = info.attached.reshape(num_actors)
+        transitions = Transition(
+            obs=x.reshape(num_actors, obs_dim),
+            action=action,
+            reward=(reward * config.reward_scale).reshape(num_actors),
+            next_obs=next_x.reshape(num_actors, obs_dim),
+            terminated=jnp.repeat(terminated, num_robots),
+            num_steps=jnp.ones((num_actors,), jnp.int32),
+        )
+        replay = replay_add(carry.replay, transitions, stored)
+        gsp_state = carry.gsp
+        if use_gsp:
+            label = jnp.clip(info.heading_change * config.gsp_label_scale, -1.0, 1.0)
+            gsp_state = gsp.add(carry.gsp, carry.team.broadcast, label, jnp.ones(num_envs, bool))
+        carry = carry.replace(learner=learner_state, replay=replay, gsp=gsp_state)
+
+        def skip(key, carry):
+            return carry.learner, carry.gsp, jnp.zeros(()), jnp.zeros(())
+
+        ready = (carry.tick >= config.learning_starts) & (replay.size >= batch_size)
+        learner_state, gsp_state, loss, gsp_loss = jax.lax.cond(
+            ready, learn, skip, key_learn, carry
+        )
+        done = terminated | truncated
+        learner_state = learner.reset_exploration(learner_state, jnp.repeat(done, num_robots))
+        episodes = carry.episodes + jnp.sum(done, dtype=jnp.int32)
+        stats = carry.stats
+        stats = ChunkStats(
+            episodes=stats.episodes + jnp.sum(done, dtype=jnp.int32),
+            successes=stats.successes + jnp.sum(terminated, dtype=jnp.int32),
+            reward=stats.reward + jnp.sum(reward * info.attached),
+            transitions=stats.transitions + jnp.sum(stored, dtype=jnp.int32),
+            loss=stats.loss + loss,
+            gsp_loss=stats.gsp_loss + gsp_loss,
+            updates=stats.updates + ready.astype(jnp.int32) * config.updates_per_tick,
+        )
+        carry = carry.replace(
+            learner=learner_state,
+            gsp=gsp_state,
+            env_state=env_state,
+            obs=obs,
+            team=info.team,
+            gate_opening=opening(episodes),
+            episodes=episodes,
+            tick=carry.tick + 1,
+            key=key,
+            stats=stats,
+        )
+        return carry, None
+
+    def run_chunk(carry: TrainCarry, num_ticks: int) -> TrainCarry:
+        carry = carry.replace(stats=_zero_stats())
+        carry, _ = jax.lax.scan(tick, carry, None, length=num_ticks)
+        return carry
+
+    def train(key) -> TrainCarry:
+        return run_chunk(init(key), config.total_ticks)
+
+    def policy(carry: TrainCarry):
+        """Greedy policy of a (single-seed) carry, as evaluation.Policy."""
+
+        def act(obs, team):
+            prediction = gsp_prediction(carry.gsp, team.broadcast[None])[0]
+            x = methods.policy_input(config.method, obs, team, prediction)
+            return wheel_delta(learner.policy(carry.learner, x))
+
+        return act
+
+    return Trainer(init, run_chunk, train, policy, env, config)
+
+
+def evaluate_carry(trainer: Trainer, carry: TrainCarry, keys=None, env=None):
+    """Greedy evaluation of one seed's carry on the test layouts -> EpisodeResult batch."""
+    env = trainer.env if env is None else env
+    params = trainer.env.check_params(trainer.config.env)
+    return evaluation.evaluate(env, params, trainer.policy(carry), keys)

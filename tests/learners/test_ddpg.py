@@ -1,0 +1,150 @@
+"""DDPG/TD3: config, exploration, delayed updates and continuous probe environments."""
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from jaxswarm.learners import Critic, DDPGConfig, Transition, make_ddpg, td3_config
+
+BOUND = 0.1
+SMALL_FIELDS = dict(
+    hidden=(32, 32), actor_lr=1e-3, critic_lr=1e-3, tau=0.05, critic_weight_decay=0.0
+)
+SMALL = DDPGConfig(**SMALL_FIELDS)
+CONFIGS = {"ddpg": SMALL, "td3": td3_config(**SMALL_FIELDS)}
+
+
+def _fit(learner, batch: Transition, num_updates: int, seed: int = 0):
+    obs_dim = batch.obs.shape[-1]
+
+    @jax.jit
+    def run(key):
+        key_init, key_updates = jax.random.split(key)
+        state = learner.init(key_init, jnp.zeros(obs_dim), 1)
+        return jax.lax.scan(
+            lambda s, k: learner.update(k, s, batch),
+            state,
+            jax.random.split(key_updates, num_updates),
+        )
+
+    return run(jax.random.key(seed))
+
+
+def _one_step_batch(key, reward_fn, num=256, obs_dim=3):
+    key_obs, key_act = jax.random.split(key)
+    obs = jax.random.normal(key_obs, (num, obs_dim))
+    action = jax.random.uniform(key_act, (num, 2), minval=-BOUND, maxval=BOUND)
+    return Transition(
+        obs=obs,
+        action=action,
+        reward=reward_fn(obs, action),
+        next_obs=obs,
+        terminated=jnp.ones(num, bool),
+        num_steps=jnp.ones(num, jnp.int32),
+    )
+
+
+def test_defaults_are_lillicrap_and_td3_switches():
+    c = DDPGConfig()
+    assert (c.gamma, c.actor_lr, c.critic_lr, c.tau) == (0.99, 1e-4, 1e-3, 1e-3)
+    assert (c.critic_weight_decay, c.hidden, c.exploration) == (1e-2, (400, 300), "ou")
+    assert (c.ou_theta, c.ou_sigma, c.batch_size, c.buffer_size) == (0.15, 0.2, 100, 1_000_000)
+    assert (c.twin_critics, c.policy_delay, c.target_smoothing) == (False, 1, False)
+    t = td3_config(actor_lr=3e-4)
+    assert (t.twin_critics, t.policy_delay, t.target_smoothing) == (True, 2, True)
+    assert (t.target_noise, t.target_noise_clip, t.actor_lr) == (0.2, 0.5, 3e-4)
+
+
+@pytest.mark.parametrize(
+    "field, value",
+    [("tau", 0.0), ("tau", 2.0), ("exploration", "eps"), ("policy_delay", 0),
+     ("loss", "l3"), ("ou_sigma", -0.1), ("critic_weight_decay", -1.0), ("gamma", 0.0)],
+)  # fmt: skip
+def test_config_validation_names_field(field, value):
+    with pytest.raises(ValueError, match=field):
+        DDPGConfig(**{field: value})
+
+
+@pytest.mark.parametrize("exploration", ["ou", "gaussian"])
+def test_act_explores_within_bound_and_resets_noise(exploration):
+    config = dataclasses.replace(SMALL, exploration=exploration, ou_sigma=3.0, gaussian_std=3.0)
+    learner = make_ddpg(config, obs_dim=3, action_dim=2, action_bound=BOUND)
+    state = learner.init(jax.random.key(0), jnp.zeros(3), 4)
+    assert state.noise.shape == (4, 2)
+    act = jax.jit(learner.act, static_argnums=3)
+    obs = jax.random.normal(jax.random.key(1), (4, 3))
+    a, state2 = act(jax.random.key(2), state, obs, True)
+    assert a.shape == (4, 2) and a.dtype == jnp.float32
+    assert np.all(np.abs(np.asarray(a)) <= BOUND + 1e-7)
+    assert np.any(np.abs(np.asarray(a)) > 0.5 * BOUND)  # big noise reaches the clip
+    greedy, same = act(jax.random.key(2), state, obs, False)
+    np.testing.assert_array_equal(greedy, learner.policy(state, obs))
+    np.testing.assert_array_equal(same.noise, state.noise)  # greedy acting leaves noise alone
+    if exploration == "ou":
+        assert not np.allclose(state2.noise, 0.0)
+        reset = learner.reset_exploration(state2, jnp.array([True, False, True, False]))
+        np.testing.assert_array_equal(reset.noise[0], 0.0)
+        np.testing.assert_array_equal(reset.noise[1], state2.noise[1])
+    else:
+        np.testing.assert_array_equal(state2.noise, 0.0)  # Gaussian noise is memoryless
+
+
+def test_policy_delay_and_twin_critics():
+    config = CONFIGS["td3"]
+    assert config.twin_critics and config.policy_delay == 2
+    learner = make_ddpg(config, obs_dim=3)
+    state = learner.init(jax.random.key(0), jnp.zeros(3), 1)
+    # two critics with a leading axis, initialised differently
+    kernel = state.params["critic"]["params"]["MLP_0"]["Dense_0"]["kernel"]
+    assert kernel.shape[0] == 2 and not np.allclose(kernel[0], kernel[1])
+    batch = _one_step_batch(jax.random.key(1), lambda o, a: a[:, 0])
+    update = jax.jit(learner.update)
+    s1, m1 = update(jax.random.key(2), state, batch)
+    # step 1: critic moved, actor and targets did not
+    assert not bool(m1["actor_updated"])
+    jax.tree.map(np.testing.assert_array_equal, s1.params["actor"], state.params["actor"])
+    jax.tree.map(np.testing.assert_array_equal, s1.target_params, state.target_params)
+    assert not np.allclose(s1.params["critic"]["params"]["MLP_0"]["Dense_0"]["kernel"], kernel)
+    s2, m2 = update(jax.random.key(3), s1, batch)
+    assert bool(m2["actor_updated"])
+    leaf = lambda p: p["actor"]["params"]["MLP_0"]["Dense_0"]["kernel"]
+    assert not np.allclose(leaf(s2.params), leaf(s1.params))
+    assert not np.allclose(leaf(s2.target_params), leaf(s1.target_params))
+    # the Adam state of the actor only advanced once
+    assert int(s2.opt_state["actor"][0].count) == 1
+    assert int(s2.opt_state["critic"][0].count) == 2
+
+
+@pytest.mark.parametrize("algo", ["ddpg", "td3"])
+def test_probe_reward_equals_action_saturates_at_bound(algo):
+    # r = action[0]: the best action has action[0] = +bound
+    batch = _one_step_batch(jax.random.key(0), lambda o, a: a[:, 0])
+    learner = make_ddpg(CONFIGS[algo], obs_dim=3, action_dim=2, action_bound=BOUND)
+    state, _ = _fit(learner, batch, 1500)
+    a = learner.policy(state, batch.obs)
+    assert np.all(np.asarray(a[:, 0]) > 0.9 * BOUND), np.asarray(a[:, 0]).min()
+
+
+@pytest.mark.parametrize("algo", ["ddpg", "td3"])
+def test_probe_two_step_chain_gives_gamma(algo):
+    # s0 -(r=0)-> s1 -(r=1, terminated)->; Q(s1, a) = 1, Q(s0, a) = gamma.
+    # The s1 half is the one-step constant-reward probe (Q = r).
+    config = dataclasses.replace(CONFIGS[algo], gamma=0.5)
+    s0, s1 = jnp.array([1.0, 0.0]), jnp.array([0.0, 1.0])
+    num = 64
+    action = jax.random.uniform(jax.random.key(0), (2 * num, 2), minval=-BOUND, maxval=BOUND)
+    batch = Transition(
+        obs=jnp.concatenate([jnp.tile(s0, (num, 1)), jnp.tile(s1, (num, 1))]),
+        action=action,
+        reward=jnp.concatenate([jnp.zeros(num), jnp.ones(num)]),
+        next_obs=jnp.tile(s1, (2 * num, 1)),
+        terminated=jnp.concatenate([jnp.zeros(num, bool), jnp.ones(num, bool)]),
+        num_steps=jnp.ones(2 * num, jnp.int32),
+    )
+    state, _ = _fit(make_ddpg(config, obs_dim=2), batch, 800)
+    critic = Critic(hidden=config.hidden)
+    q = critic.apply(jax.tree.map(lambda x: x[0], state.params["critic"]), batch.obs, action)
+    np.testing.assert_allclose(q[num:], 1.0, atol=0.05)
+    np.testing.assert_allclose(q[:num], 0.5, atol=0.05)

@@ -1,0 +1,156 @@
+"""DQN/DDQN: config validation, act, probe environments (rejax-style)."""
+
+import dataclasses
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from jaxswarm.learners import DQNConfig, QNetwork, Transition, make_dqn
+
+SMALL = DQNConfig(hidden=(32, 32), lr=3e-3, target_update_every=20, gamma=0.5)
+
+
+def _fit(learner, batch: Transition, num_updates: int, seed: int = 0):
+    """Runs ``num_updates`` learning iterations on the same (small, full) batch."""
+    obs_dim = batch.obs.shape[-1]
+
+    @jax.jit
+    def run(key):
+        key_init, key_updates = jax.random.split(key)
+        state = learner.init(key_init, jnp.zeros(obs_dim), 1)
+
+        def body(state, key):
+            return learner.update(key, state, batch)
+
+        state, metrics = jax.lax.scan(body, state, jax.random.split(key_updates, num_updates))
+        return state, metrics
+
+    return run(jax.random.key(seed))
+
+
+def _q(config: DQNConfig, state, obs):
+    """Q values (B, 9) of the learner's online network."""
+    return QNetwork(num_actions=9, hidden=config.hidden).apply(state.params, obs)
+
+
+def _transitions(obs, action, reward, next_obs, terminated, num_steps=1):
+    n = obs.shape[0]
+    return Transition(
+        obs=jnp.asarray(obs, jnp.float32),
+        action=jnp.asarray(action, jnp.int32),
+        reward=jnp.broadcast_to(jnp.asarray(reward, jnp.float32), (n,)),
+        next_obs=jnp.asarray(next_obs, jnp.float32),
+        terminated=jnp.broadcast_to(jnp.asarray(terminated, bool), (n,)),
+        num_steps=jnp.broadcast_to(jnp.asarray(num_steps, jnp.int32), (n,)),
+    )
+
+
+def test_defaults_are_the_papers():
+    c = DQNConfig()
+    assert (c.gamma, c.lr, c.buffer_size, c.batch_size) == (0.99997, 1e-4, 1_000_000, 100)
+    assert (c.epsilon_start, c.epsilon_end, c.epsilon_decay) == (1.0, 0.01, 1e-6)
+    assert (c.target_update_every, c.hidden, c.double, c.loss) == (1000, (64, 128), False, "mse")
+
+
+@pytest.mark.parametrize(
+    "field, value",
+    [("gamma", 0.0), ("gamma", 1.5), ("lr", -1.0), ("loss", "l3"), ("epsilon_end", 2.0),
+     ("target_update_every", 0), ("hidden", (64, 0)), ("hidden", [64]), ("max_grad_norm", 0.0)],
+)  # fmt: skip
+def test_config_validation_names_field(field, value):
+    with pytest.raises(ValueError, match=field):
+        DQNConfig(**{field: value})
+
+
+def test_act_shapes_dtypes_and_epsilon():
+    learner = make_dqn(DQNConfig(hidden=(8,)), obs_dim=3)
+    state = learner.init(jax.random.key(0), jnp.zeros(3), 5)
+    act = jax.jit(learner.act, static_argnums=3)
+    obs = jax.random.normal(jax.random.key(1), (5, 3))
+    a, same = act(jax.random.key(2), state, obs, True)
+    assert a.shape == (5,) and a.dtype == jnp.int32
+    assert np.all((np.asarray(a) >= 0) & (np.asarray(a) < 9))
+    greedy, _ = act(jax.random.key(2), state, obs, False)
+    np.testing.assert_array_equal(greedy, learner.policy(state, obs))
+    assert learner.reset_exploration(state, jnp.ones(5, bool)) is state
+    # epsilon comes from the learning-iteration counter
+    late = state.replace(step=jnp.asarray(10**7, jnp.int32))
+    many_obs = jnp.tile(obs[:1], (2000, 1))
+    late_state = learner.init(jax.random.key(0), jnp.zeros(3), 2000).replace(step=late.step)
+    a_late, _ = act(jax.random.key(3), late_state, many_obs, True)
+    greedy_frac = np.mean(np.asarray(a_late) == int(learner.policy(state, obs[:1])[0]))
+    assert greedy_frac > 0.97  # epsilon 0.01: ~99.1 % greedy
+
+
+def test_probe_one_step_constant_reward():
+    # every (s, a) ends with reward 1: Q = 1 everywhere
+    obs = jax.random.normal(jax.random.key(0), (36, 2))
+    action = jnp.arange(36) % 9
+    batch = _transitions(obs, action, 1.0, obs, True)
+    config = SMALL
+    state, metrics = _fit(make_dqn(config, obs_dim=2), batch, 400)
+    q_taken = _q(config, state, obs)[jnp.arange(36), action]
+    np.testing.assert_allclose(q_taken, 1.0, atol=0.05)
+    assert float(metrics["loss"][-1]) < 1e-3
+
+
+@pytest.mark.parametrize("double, num_steps", [(False, 1), (True, 2)])
+def test_probe_two_step_chain_gives_gamma(double, num_steps):
+    # s0 --(r=0, not terminated)--> s1 --(r=1, terminated)--> end
+    # Q(s1, .) = 1 and Q(s0, .) = gamma**num_steps * 1 (num_steps = n of an n-step transition)
+    s0, s1 = jnp.array([1.0, 0.0]), jnp.array([0.0, 1.0])
+    actions = jnp.arange(9)
+    obs = jnp.concatenate([jnp.tile(s0, (9, 1)), jnp.tile(s1, (9, 1))])
+    next_obs = jnp.tile(s1, (18, 1))
+    reward = jnp.concatenate([jnp.zeros(9), jnp.ones(9)])
+    terminated = jnp.concatenate([jnp.zeros(9, bool), jnp.ones(9, bool)])
+    batch = _transitions(obs, jnp.tile(actions, 2), reward, next_obs, terminated)
+    batch = batch.replace(num_steps=jnp.full(18, num_steps, jnp.int32))
+    config = DQNConfig(hidden=(32, 32), lr=3e-3, target_update_every=20, gamma=0.5, double=double)
+    learner = make_dqn(config, obs_dim=2)
+    state, _ = _fit(learner, batch, 800)
+    q = _q(config, state, jnp.stack([s0, s1]))
+    np.testing.assert_allclose(q[1], 1.0, atol=0.05)
+    np.testing.assert_allclose(q[0], 0.5**num_steps, atol=0.05)
+
+
+def test_truncation_bootstraps_but_termination_does_not():
+    # Same transition s0 -> s1 with reward 0; s1 is worth 1. terminated=True must give Q(s0) = 0.
+    s0, s1 = jnp.array([1.0, 0.0]), jnp.array([0.0, 1.0])
+    obs = jnp.concatenate([jnp.tile(s0, (9, 1)), jnp.tile(s1, (9, 1))])
+    reward = jnp.concatenate([jnp.zeros(9), jnp.ones(9)])
+    batch = _transitions(obs, jnp.tile(jnp.arange(9), 2), reward, jnp.tile(s1, (18, 1)), True)
+    learner = make_dqn(SMALL, obs_dim=2)
+    state, _ = _fit(learner, batch, 400)
+    np.testing.assert_allclose(_q(SMALL, state, s0[None])[0], 0.0, atol=0.05)
+
+
+def test_probe_action_dependent_reward_gives_right_argmax():
+    # one step; the rewarded action depends on the sign of obs[0]: 2 if positive else 6
+    obs = jax.random.normal(jax.random.key(0), (32, 2))
+    obs_rep = jnp.repeat(obs, 9, axis=0)  # every action for every obs
+    action = jnp.tile(jnp.arange(9), 32)
+    best = jnp.where(obs_rep[:, 0] > 0, 2, 6)
+    reward = (action == best).astype(jnp.float32)
+    batch = _transitions(obs_rep, action, reward, obs_rep, True)
+    learner = make_dqn(SMALL, obs_dim=2)
+    state, _ = _fit(learner, batch, 500)
+    test_obs = jnp.array([[1.0, 0.3], [2.0, -1.0], [-1.0, 0.5], [-0.7, -0.2]])
+    np.testing.assert_array_equal(learner.policy(state, test_obs), [2, 2, 6, 6])
+
+
+def test_target_network_is_a_hard_copy_every_k_updates():
+    obs = jax.random.normal(jax.random.key(0), (9, 2))
+    batch = _transitions(obs, jnp.arange(9), 1.0, obs, True)
+    learner = make_dqn(DQNConfig(hidden=(8,), target_update_every=3), obs_dim=2)
+    state = learner.init(jax.random.key(1), jnp.zeros(2), 1)
+    update = jax.jit(functools.partial(learner.update, jax.random.key(2)))
+    copied = state.params  # the target starts as a copy of the online net
+    for i in range(1, 7):
+        state, _ = update(state, batch)
+        if i % 3 == 0:
+            copied = state.params
+        jax.tree.map(np.testing.assert_array_equal, state.target_params, copied)
+    assert int(state.step) == 6

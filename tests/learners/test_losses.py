@@ -1,0 +1,70 @@
+"""TD errors and losses against values worked out by hand."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from jaxswarm.learners import double_q_learning_td_error, q_learning_td_error, td_error, td_loss
+
+Q_TM1 = jnp.array([[1.0, 2.0, 3.0], [0.5, -1.0, 0.0]])
+A_TM1 = jnp.array([2, 1])
+R_T = jnp.array([1.0, -1.0])
+DISCOUNT_T = jnp.array([0.5, 0.0])
+Q_T = jnp.array([[4.0, 0.0, 2.0], [10.0, 10.0, 10.0]])
+
+
+def test_q_learning_td_error_by_hand():
+    # row 0: target = 1 + 0.5 * max(4, 0, 2) = 3; q_tm1[2] = 3 -> td 0
+    # row 1: terminal (discount 0), q_tm1[1] set to -3: target = -1 -> td = -1 - (-3) = 2
+    q_tm1 = Q_TM1.at[1, 1].set(-3.0)
+    td = q_learning_td_error(q_tm1, A_TM1, R_T, DISCOUNT_T, Q_T)
+    np.testing.assert_allclose(td, [0.0, 2.0])
+
+
+def test_q_learning_unbatched_matches_batched():
+    td = q_learning_td_error(Q_TM1[0], A_TM1[0], R_T[0], DISCOUNT_T[0], Q_T[0])
+    assert td.shape == ()
+    np.testing.assert_allclose(td, 0.0)
+
+
+def test_double_q_learning_td_error_by_hand():
+    # selector picks argmax([0, 5, 1]) = 1; value net gives q_t_value[1] = 0
+    # target = 1 + 0.5 * 0 = 1; q_tm1[2] = 3 -> td = -2
+    # (plain Q-learning would use max(q_t_value) = 4: target 3, td 0)
+    q_t_selector = jnp.array([[0.0, 5.0, 1.0], [1.0, 0.0, 0.0]])
+    td = double_q_learning_td_error(Q_TM1, A_TM1, R_T, DISCOUNT_T, Q_T, q_t_selector)
+    # row 1: discount 0 -> target -1; q_tm1[1] = -1 -> td 0
+    np.testing.assert_allclose(td, [-2.0, 0.0])
+
+
+def test_td_error_by_hand():
+    # 2 + 0.9 * 10 - 5 = 6 ; 1 + 0 * 3 - 1 = 0
+    td = td_error(jnp.array([5.0, 1.0]), jnp.array([2.0, 1.0]), jnp.array([0.9, 0.0]), 10.0)
+    np.testing.assert_allclose(td, [6.0, 0.0], rtol=1e-6)
+
+
+def test_targets_carry_no_gradient():
+    # d td / d q_t must be zero: only q_tm1 is trained.
+    grad = jax.grad(lambda q_t: q_learning_td_error(Q_TM1, A_TM1, R_T, DISCOUNT_T, q_t).sum())(Q_T)
+    np.testing.assert_array_equal(grad, 0.0)
+    grad = jax.grad(lambda q: q_learning_td_error(q, A_TM1, R_T, DISCOUNT_T, Q_T).sum())(Q_TM1)
+    # -1 at the taken actions only
+    np.testing.assert_array_equal(grad, [[0.0, 0.0, -1.0], [0.0, -1.0, 0.0]])
+
+
+@pytest.mark.parametrize(
+    "kind, expected",
+    [
+        # td = [0.5, -2, 3]
+        ("mse", (0.25 + 4.0 + 9.0) / 3),  # mean(td^2) = 13.25 / 3
+        ("l1", (0.5 + 2.0 + 3.0) / 3),  # mean(|td|) = 5.5 / 3
+        ("huber", (0.125 + 1.5 + 2.5) / 3),  # 0.5*0.25, 2-0.5, 3-0.5 -> 4.125 / 3
+    ],
+)
+def test_td_loss_by_hand(kind, expected):
+    np.testing.assert_allclose(td_loss(jnp.array([0.5, -2.0, 3.0]), kind), expected, rtol=1e-6)
+
+
+def test_td_loss_rejects_unknown_kind():
+    with pytest.raises(ValueError, match="loss kind"):
+        td_loss(jnp.zeros(3), "l3")

@@ -1,0 +1,37 @@
+"""Network shapes, output ranges and default sizes."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxswarm.learners import MLP, Actor, Critic, QNetwork
+
+
+def test_mlp_shapes_and_layers():
+    mlp = MLP(hidden=(8, 4), out=3)
+    params = mlp.init(jax.random.key(0), jnp.zeros(5))
+    kernels = [p["kernel"].shape for p in params["params"].values()]
+    assert kernels == [(5, 8), (8, 4), (4, 3)]
+    assert mlp.apply(params, jnp.ones((7, 5))).shape == (7, 3)
+
+
+def test_qnetwork_defaults_to_paper_widths():
+    net = QNetwork(num_actions=9)
+    params = net.init(jax.random.key(0), jnp.zeros(6))
+    inner = params["params"]["MLP_0"]
+    assert [inner[k]["kernel"].shape for k in sorted(inner)] == [(6, 64), (64, 128), (128, 9)]
+    assert net.apply(params, jnp.zeros((4, 6))).shape == (4, 9)
+
+
+def test_actor_bounded_and_critic_scalar():
+    actor = Actor(action_dim=2, action_bound=0.1, hidden=(16,))
+    params = actor.init(jax.random.key(0), jnp.zeros(3))
+    # huge inputs saturate tanh; the output stays within the bound
+    a = actor.apply(params, 1e4 * jax.random.normal(jax.random.key(1), (100, 3)))
+    assert a.shape == (100, 2)
+    assert np.all(np.abs(np.asarray(a)) <= 0.1 + 1e-7)
+    critic = Critic(hidden=(16,))
+    cparams = critic.init(jax.random.key(2), jnp.zeros(3), jnp.zeros(2))
+    assert critic.apply(cparams, jnp.zeros((5, 3)), jnp.zeros((5, 2))).shape == (5,)
+    # Lillicrap's small final-layer init keeps initial outputs near zero
+    q = critic.apply(cparams, jax.random.normal(jax.random.key(3), (50, 3)), a[:50])
+    assert np.max(np.abs(np.asarray(q))) < 0.1
