@@ -161,6 +161,12 @@ def test_rollout_rewards_and_final_obs_match_reference(env8, rollout8):
 # constructed states next to walls, cylinders, a failed robot and gate pieces
 
 
+def _template(env, params):
+    """A reset state to overwrite (jitted: eager JAX would compile every primitive)."""
+    state = jax.jit(env.reset)(jax.random.key(0), params)[1]
+    return jax.tree.map(np.asarray, state)
+
+
 def _aggregate(rng, num_robots, payload_pos):
     angle = rng.uniform(-np.pi, np.pi)
     ring = 2 * np.pi * np.arange(num_robots) / num_robots
@@ -225,7 +231,7 @@ def _world_ok(agg, attached, layout, margin=0.003):
 def test_states_near_walls_cylinders_and_a_failed_robot(env8):
     env, params, probe = env8
     rng = np.random.default_rng(1)
-    _, template = env.reset(jax.random.key(0), params)
+    template = _template(env, params)
     states, actions = [], []
     no_gate = np.zeros((2, 2))
     while len(states) < 48:
@@ -272,7 +278,7 @@ def test_states_next_to_gate_pieces():
     params = env.default_params.replace(max_wheel_delta=1.0)
     probe = _make_probe(env, params)
     rng = np.random.default_rng(2)
-    _, template = env.reset(jax.random.key(0), params)
+    template = _template(env, params)
     states, actions = [], []
     reach = ref.RING_RADIUS + ref.ROBOT_RADIUS
     half = ref.ARENA_HALF[1]

@@ -1,0 +1,5 @@
+import sys
+
+from jaxswarm.run import main
+
+sys.exit(main())

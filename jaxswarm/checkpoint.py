@@ -1,0 +1,74 @@
+"""Checkpoints of the whole training carry with orbax, and configs read back from JSON.
+
+The carry holds typed PRNG keys, which orbax cannot store: they travel as their raw key data.
+A checkpoint is written completely before it becomes the latest (orbax finalizes by renaming),
+so a run killed at any moment loses at most the ticks since its last checkpoint.
+"""
+
+import dataclasses
+import os
+
+import jax
+import jax.numpy as jnp
+import orbax.checkpoint as ocp
+
+KEEP = 2
+
+
+def _is_key(x):
+    return isinstance(x, jax.Array) and jnp.issubdtype(x.dtype, jax.dtypes.prng_key)
+
+
+def _to_data(tree):
+    return jax.tree.map(lambda x: jax.random.key_data(x) if _is_key(x) else x, tree)
+
+
+def _manager(directory):
+    return ocp.CheckpointManager(
+        os.path.abspath(directory), options=ocp.CheckpointManagerOptions(max_to_keep=KEEP)
+    )
+
+
+def save(directory: str, step: int, carry) -> None:
+    manager = _manager(directory)
+    manager.save(step, args=ocp.args.StandardSave(_to_data(carry)))
+    manager.wait_until_finished()
+    manager.close()
+
+
+def restore(directory: str, template):
+    """The latest checkpoint in `directory`, shaped like `template` (typed keys restored)."""
+    if not os.path.isdir(directory):
+        raise FileNotFoundError(f"no checkpoint folder {directory}")
+    manager = _manager(directory)
+    step = manager.latest_step()
+    if step is None:
+        raise FileNotFoundError(f"no checkpoint in {directory}")
+    try:
+        data = manager.restore(step, args=ocp.args.StandardRestore(_to_data(template)))
+    except Exception as error:  # orbax raises many kinds for a damaged or foreign folder
+        raise ValueError(f"checkpoint {directory}/{step} is unreadable: {error}") from None
+    finally:
+        manager.close()
+    return jax.tree.map(
+        lambda t, d: jax.random.wrap_key_data(d, impl=jax.random.key_impl(t)) if _is_key(t) else d,
+        template,
+        data,
+    )
+
+
+def config_from_dict(cls, values: dict):
+    """Rebuilds a nested frozen config dataclass from `dataclasses.asdict` output."""
+    default = cls()
+    fields = {}
+    for field in dataclasses.fields(cls):
+        if field.name not in values:
+            continue
+        value = values[field.name]
+        current = getattr(default, field.name)
+        if dataclasses.is_dataclass(current):
+            value = config_from_dict(type(current), value)
+        elif isinstance(current, tuple) and isinstance(value, list):
+            value = tuple(value)
+        fields[field.name] = value
+    return cls(**fields)

@@ -1,0 +1,284 @@
+"""Command line: train (or evaluate the scripted baseline) and write results.
+
+    python -m jaxswarm.run                       # TD3 + GSP on 2 cylinders, the fast preset
+    python -m jaxswarm.run --algo ddqn --method ic --obstacles 4 --seeds 3
+    python -m jaxswarm.run --preset paper --steps 20000
+    python -m jaxswarm.run --set td3.gamma=0.995 --set env.max_wheel_delta=0.5
+    python -m jaxswarm.run --algo scripted       # the non-learning baseline only
+    python -m jaxswarm.run --out runs/a --resume # carry on from the last checkpoint
+
+Writes into --out: config.json, metrics.jsonl (one line per chunk), eval.json, learning_curve.png,
+trajectories.png and checkpoints/.
+"""
+
+import argparse
+import datetime
+import json
+import os
+import sys
+import time
+
+USAGE_ERROR = 2
+
+
+class UsageError(Exception):
+    """A mistake in the command line or its files: reported in one line, exit code 2."""
+
+
+def build_parser():
+    parser = argparse.ArgumentParser(
+        prog="python -m jaxswarm.run", description=__doc__.splitlines()[0]
+    )
+    parser.add_argument("--algo", default="td3", help="dqn, ddqn, ddpg, td3 or scripted")
+    parser.add_argument("--method", default="gsp", help="ic, gk or gsp")
+    parser.add_argument("--obstacles", default="2", help="0, 2, 4 or gate")
+    parser.add_argument("--robots", type=int, default=4)
+    parser.add_argument("--failures", action="store_true", help="the resilience study's failures")
+    parser.add_argument("--steps", type=int, default=None, help="training ticks (of the batch)")
+    parser.add_argument("--envs", type=int, default=None, help="environments stepped together")
+    parser.add_argument("--seeds", type=int, default=1, help="seeds trained in one program")
+    parser.add_argument("--seed", type=int, default=0, help="first seed")
+    parser.add_argument("--preset", default="fast", help="fast (default) or paper")
+    parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                        help="any config field, e.g. td3.gamma=0.995 or env.max_wheel_delta=0.5")
+    parser.add_argument("--out", default=None, help="output folder (default runs/<timestamp>)")
+    parser.add_argument("--resume", action="store_true", help="continue from --out's checkpoint")
+    parser.add_argument("--eval-episodes", type=int, default=100)
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return parser
+
+
+def make_config(args):
+    from jaxswarm.config import PRESETS
+
+    if args.preset not in PRESETS:
+        raise UsageError(f"--preset {args.preset!r} is not one of {sorted(PRESETS)}")
+    if args.seeds < 1:
+        raise UsageError(f"--seeds {args.seeds} is out of range; allowed >= 1")
+    if args.steps is not None and args.steps < 0:
+        raise UsageError(f"--steps {args.steps} is out of range; allowed >= 0")
+    if args.eval_episodes < 1:
+        raise UsageError(f"--eval-episodes {args.eval_episodes} is out of range; allowed >= 1")
+    fields = {
+        "algo": args.algo,
+        "method": args.method,
+        "obstacles": args.obstacles,
+        "num_robots": args.robots,
+    }
+    if args.steps is not None:
+        fields["total_ticks"] = args.steps
+    if args.envs is not None:
+        fields["num_envs"] = args.envs
+    if args.failures:
+        fields["env.failures"] = True
+    for item in args.set:
+        name, sep, value = item.partition("=")
+        if not sep:
+            raise UsageError(f"--set {item!r} must look like FIELD=VALUE")
+        fields[name.strip()] = value.strip()
+    try:
+        config = PRESETS[args.preset](**fields)
+        from jaxswarm.envs import CollectiveTransport
+
+        CollectiveTransport(config.num_robots, config.obstacles).check_params(config.env)
+    except (ValueError, TypeError) as error:
+        raise UsageError(str(error)) from None
+    return config
+
+
+def _progress(done, start_done, total, start, stats_line):
+    """One line, redrawn: ticks, ticks per second, time left, recent training success."""
+    elapsed = time.time() - start
+    rate = (done - start_done) / elapsed if elapsed > 0 else 0.0
+    left = (total - done) / rate if rate > 0 else float("nan")
+    width = 28
+    filled = int(width * done / max(total, 1))
+    bar = "#" * filled + "-" * (width - filled)
+    sys.stderr.write(
+        f"\r[{bar}] {done}/{total} ticks  {rate:,.0f} ticks/s  left {left:,.0f}s  {stats_line}   "
+    )
+    sys.stderr.flush()
+
+
+def run_scripted(args, out):
+    import numpy as np
+
+    from jaxswarm import evaluation, plots
+    from jaxswarm.baseline import evaluate_scripted
+    from jaxswarm.envs import CollectiveTransport
+
+    config = make_config(args)
+    env = CollectiveTransport(config.num_robots, config.obstacles)
+    params = config.env
+    rate, result = evaluate_scripted(env, params, args.eval_episodes)
+    import jax
+
+    layouts = jax.vmap(lambda k: env.reset(k, params)[1].layout)(
+        evaluation.test_keys(args.eval_episodes)
+    )
+    report = {
+        "policy": "scripted",
+        "obstacles": config.obstacles,
+        "num_robots": config.num_robots,
+        "success_rate": rate,
+        "episodes": args.eval_episodes,
+        "mean_length": float(np.mean(np.asarray(result.length))),
+    }
+    with open(os.path.join(out, "eval.json"), "w") as f:
+        json.dump(report, f, indent=2)
+    plots.save_trajectories(
+        os.path.join(out, "trajectories.png"), result, layouts, params,
+        title=f"scripted controller, obstacles {config.obstacles}: {rate:.0%} of test layouts",
+    )
+    print(f"scripted controller: {rate:.0%} success on {args.eval_episodes} test layouts "
+          f"(obstacles {config.obstacles}); wrote {out}")
+
+
+def run_training(args, out):
+    import jax
+    import numpy as np
+
+    from jaxswarm import checkpoint, evaluation, plots
+    from jaxswarm.baseline import evaluate_scripted
+    from jaxswarm.config import TrainConfig
+    from jaxswarm.train import evaluate_carry, make_train
+
+    config_path = os.path.join(out, "config.json")
+    if args.resume:
+        if not os.path.isfile(config_path):
+            raise UsageError(f"--resume: no {config_path}; is --out the folder of an earlier run?")
+        try:
+            with open(config_path) as f:
+                saved = json.load(f)
+            config = checkpoint.config_from_dict(TrainConfig, saved["config"])
+            num_seeds, first_seed = saved["seeds"], saved["first_seed"]
+        except (OSError, KeyError, ValueError, TypeError) as error:
+            raise UsageError(f"--resume: cannot read {config_path}: {error}") from None
+    else:
+        config = make_config(args)
+        num_seeds, first_seed = args.seeds, args.seed
+        with open(config_path, "w") as f:
+            json.dump({"config": config.to_dict(), "seeds": num_seeds, "first_seed": first_seed},
+                      f, indent=2, default=str)
+
+    trainer = make_train(config)
+    seeds = list(range(first_seed, first_seed + num_seeds))
+    keys = jax.vmap(jax.random.key)(np.asarray(seeds))
+    init = jax.jit(jax.vmap(trainer.init))
+    chunk_ticks = min(config.chunk_ticks, max(config.total_ticks, 1))
+    run_chunk = jax.jit(jax.vmap(lambda c: trainer.run_chunk(c, chunk_ticks)), donate_argnums=0)
+
+    carry = init(keys)
+    ckpt_dir = os.path.join(out, "checkpoints")
+    metrics_path = os.path.join(out, "metrics.jsonl")
+    if args.resume:
+        try:
+            carry = checkpoint.restore(ckpt_dir, carry)
+        except (FileNotFoundError, ValueError) as error:
+            raise UsageError(f"--resume: {error}") from None
+    done = int(np.asarray(carry.tick)[0])
+    total = config.total_ticks
+    print(f"training {config.algo.upper()}-{config.method.upper()} on obstacles "
+          f"{config.obstacles}, {config.num_robots} robots, {config.num_envs} envs, "
+          f"{len(seeds)} seed(s), {total} ticks; writing {out}", flush=True)
+    start = time.time()
+    start_done = done
+    if not args.no_progress:
+        sys.stderr.write("compiling the training program...\n")
+    while done < total:
+        ticks = min(chunk_ticks, total - done)
+        step_fn = run_chunk if ticks == chunk_ticks else jax.jit(
+            jax.vmap(lambda c, n=ticks: trainer.run_chunk(c, n)))
+        chunk_start = time.time()
+        carry = step_fn(carry)
+        stats = jax.device_get(carry.stats)
+        done = int(np.asarray(carry.tick)[0])
+        episodes = np.asarray(stats.episodes)
+        record = {
+            "tick": done,
+            "env_steps": done * config.num_envs,
+            "wall_s": time.time() - start,
+            "chunk_s": time.time() - chunk_start,
+            "episodes": episodes.tolist(),
+            "train_success": float(np.sum(stats.successes) / max(np.sum(episodes), 1)),
+            "mean_reward": float(np.sum(stats.reward) / max(np.sum(stats.transitions), 1)),
+            "loss": float(np.sum(stats.loss) / max(np.sum(stats.updates), 1)),
+            "gsp_mse": float(np.sum(stats.gsp_loss) / max(np.sum(stats.updates), 1)
+                             * config.updates_per_tick),
+            "gate_opening": float(np.asarray(carry.gate_opening)[0]),
+        }
+        with open(metrics_path, "a") as f:
+            f.write(json.dumps(record) + "\n")
+        checkpoint.save(ckpt_dir, done, carry)
+        recent = (f"train success {record['train_success']:.0%} "
+                  f"({int(np.sum(episodes))} ep)  reward {record['mean_reward']:.3f}")
+        if not args.no_progress:
+            _progress(done, start_done, total, start, recent)
+    if not args.no_progress:
+        sys.stderr.write("\n")
+
+    # Greedy evaluation of every seed on the same test layouts.
+    test_keys = evaluation.test_keys(args.eval_episodes)
+    evaluate = jax.jit(lambda c: evaluate_carry(trainer, c, test_keys))
+    per_seed, results = [], []
+    for i in range(len(seeds)):
+        seed_carry = jax.tree.map(lambda x, i=i: x[i], carry)
+        result = jax.device_get(evaluate(seed_carry))
+        per_seed.append(float(np.mean(result.success)))
+        results.append(result)
+    mean, low, high = evaluation.success_interval(per_seed)
+    scripted_rate, _ = evaluate_scripted(trainer.env, config.env, args.eval_episodes)
+    report = {
+        "success_rate": mean,
+        "ci95": [low, high],
+        "episodes": args.eval_episodes,
+        "per_seed": dict(zip(map(str, seeds), per_seed, strict=True)),
+        "scripted_success_rate": scripted_rate,
+        "train_wall_s": time.time() - start,
+        "algo": config.algo,
+        "method": config.method,
+        "obstacles": config.obstacles,
+        "ticks": done,
+    }
+    with open(os.path.join(out, "eval.json"), "w") as f:
+        json.dump(report, f, indent=2)
+    rows = [json.loads(line) for line in open(metrics_path)]
+    plots.save_learning_curve(os.path.join(out, "learning_curve.png"), rows,
+                              title=f"{config.algo.upper()}-{config.method.upper()}")
+    params = config.env
+    layouts = jax.vmap(lambda k: trainer.env.reset(k, params)[1].layout)(test_keys)
+    plots.save_trajectories(os.path.join(out, "trajectories.png"), results[0], layouts, params,
+                            title=f"{config.algo.upper()}-{config.method.upper()}, seed {seeds[0]}")
+    print(f"success on {args.eval_episodes} test layouts: {mean:.0%} "
+          f"(95% CI {low:.0%}-{high:.0%} over {len(seeds)} seed(s)); "
+          f"scripted controller {scripted_rate:.0%}; wrote {out}")
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    out = args.out or os.path.join(
+        "runs", datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
+    )
+    try:
+        if args.resume and not args.out:
+            raise UsageError("--resume needs --out, the folder of the run to continue")
+        if args.robots < 1:
+            raise UsageError(f"--robots {args.robots} is out of range; allowed 1..16")
+        os.makedirs(out, exist_ok=True)
+        if args.algo == "scripted":
+            run_scripted(args, out)
+        else:
+            run_training(args, out)
+    except UsageError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return USAGE_ERROR
+    except KeyboardInterrupt:
+        print(f"\ninterrupted; the last checkpoint is in {out}/checkpoints "
+              f"(continue with --out {out} --resume)", file=sys.stderr)
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
