@@ -10,7 +10,9 @@ Action, (N, 2) float32: the change of (left, right) wheel speed this tick, cm/s,
   [-max_wheel_delta, max_wheel_delta]. Non-finite entries count as 0 (no change), so a NaN from a
   policy never reaches the state. `discrete_to_wheel_delta` maps the 9 discrete actions to it.
 Reward, (N,) float32: "paper" = -2 + cos(payload->goal, payload displacement) - proximity term;
-  "progress" = progress_scale * (decrease of the payload-goal distance, metres) - proximity term.
+  "progress" = progress_scale * (decrease of the payload-goal distance, metres) - proximity term;
+  "push" = progress_scale * ((1 - push_weight) * that decrease + push_weight * the distance robot i's
+  wheels drove it towards the goal this tick) - proximity term: a per-robot credit for its own part.
 terminated: the payload centre is inside the goal disc. truncated: the time limit, not terminated.
 State: `EnvState`. Step info: `StepInfo` (final observation before auto-reset, GSP label, ...).
 """
@@ -27,7 +29,7 @@ from jaxswarm.envs import dynamics, layouts, sensors
 from jaxswarm.envs import geometry as geo
 
 OBSTACLES = ("0", "2", "4", "gate")
-REWARDS = ("paper", "progress")
+REWARDS = ("paper", "progress", "push")
 PROXIMITY_REDUCTIONS = ("mean", "sum")
 NUM_ACTIONS = 9
 POSITION_SCALE = 15.0  # metres
@@ -54,7 +56,8 @@ class EnvParams:
     failure_probability: float = 0.25
     failure_max_fraction: float = 0.75
     failure_max_tick: int = 2250
-    progress_scale: float = 100.0  # reward per metre of progress ("progress" reward)
+    progress_scale: float = 100.0  # reward per metre of progress ("progress", "push" rewards)
+    push_weight: float = 0.5  # share of the robot's own push in the "push" reward
     min_displacement: float = 1e-4  # metres; below it the cosine term is 0
     reward: str = struct.field(pytree_node=False, default="paper")
     proximity_model: str = struct.field(pytree_node=False, default="argos")
@@ -153,6 +156,7 @@ class CollectiveTransport:
             ("failure_max_fraction", 0.0, 1.0, False),
             ("failure_max_tick", 0, np.inf, False),
             ("min_displacement", 0.0, 1.0, False),
+            ("push_weight", 0.0, 1.0, False),
         ]:
             value = concrete[name]
             if isinstance(value, jax.core.Tracer):
@@ -385,4 +389,11 @@ class CollectiveTransport:
             direction_term = jnp.where(moved >= params.min_displacement, cosine, 0.0)
             return -2.0 + direction_term - proximity
         progress = geo.safe_norm(to_goal) - geo.safe_norm(goal - next_state.payload_pos)
-        return params.progress_scale * progress - proximity
+        if params.reward == "progress":
+            return params.progress_scale * progress - proximity
+        # Each robot's wheel-commanded travel this tick along the payload's direction to the goal.
+        forward = jnp.mean(next_state.wheel_speed, axis=-1) / 100.0 * params.dt
+        goal_direction = to_goal / jnp.maximum(geo.safe_norm(to_goal), 1e-6)
+        push = forward * (geo.unit(state.robot_heading) @ goal_direction)
+        mixed = (1.0 - params.push_weight) * progress + params.push_weight * push
+        return params.progress_scale * mixed - proximity

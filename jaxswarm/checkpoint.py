@@ -19,8 +19,27 @@ def _is_key(x):
     return isinstance(x, jax.Array) and jnp.issubdtype(x.dtype, jax.dtypes.prng_key)
 
 
-def _to_data(tree):
-    return jax.tree.map(lambda x: jax.random.key_data(x) if _is_key(x) else x, tree)
+def _to_data(tree) -> dict:
+    """Leaves by position, keys as raw data, empty arrays left out (orbax refuses them)."""
+    leaves = jax.tree.leaves(tree)
+    return {
+        str(i): jax.random.key_data(x) if _is_key(x) else x
+        for i, x in enumerate(leaves)
+        if not (hasattr(x, "size") and x.size == 0)
+    }
+
+
+def _from_data(template, data: dict):
+    leaves, treedef = jax.tree.flatten(template)
+    restored = []
+    for i, t in enumerate(leaves):
+        if str(i) not in data:
+            restored.append(t)
+        elif _is_key(t):
+            restored.append(jax.random.wrap_key_data(data[str(i)], impl=jax.random.key_impl(t)))
+        else:
+            restored.append(data[str(i)])
+    return jax.tree.unflatten(treedef, restored)
 
 
 def _manager(directory):
@@ -50,11 +69,7 @@ def restore(directory: str, template):
         raise ValueError(f"checkpoint {directory}/{step} is unreadable: {error}") from None
     finally:
         manager.close()
-    return jax.tree.map(
-        lambda t, d: jax.random.wrap_key_data(d, impl=jax.random.key_impl(t)) if _is_key(t) else d,
-        template,
-        data,
-    )
+    return _from_data(template, data)
 
 
 def config_from_dict(cls, values: dict):

@@ -126,7 +126,7 @@ def fast_config(**fields) -> TrainConfig:
         total_ticks=60_000,
         learning_starts=500,
         reward_scale=1.0,
-        env=EnvParams(reward="progress", max_wheel_delta=1.0, progress_scale=100.0),
+        env=EnvParams(reward="push", max_wheel_delta=1.0, progress_scale=100.0),
         td3=td3_config(gamma=0.99, batch_size=256, buffer_size=500_000, hidden=(256, 256),
                        actor_lr=3e-4, critic_lr=3e-4, tau=5e-3, critic_weight_decay=0.0,
                        exploration="gaussian", gaussian_std=0.2),

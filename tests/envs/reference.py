@@ -83,9 +83,7 @@ def move(state, action, params):
     forward = np.array([(wheels[i, 0] + wheels[i, 1]) / 2 / 100.0 for i in range(num)])
     spin = np.array([(wheels[i, 1] - wheels[i, 0]) / 100.0 / WHEEL_BASE for i in range(num)])
     offsets = state["robot_pos"] - state["payload_pos"]
-    twist = payload_twist(
-        offsets, state["robot_heading"], forward, attached, params["slip_weight"]
-    )
+    twist = payload_twist(offsets, state["robot_heading"], forward, attached, params["slip_weight"])
     dt = params["dt"]
     pos = state["payload_pos"] + twist[:2] * dt
     dangle = twist[2] * dt
@@ -191,7 +189,9 @@ def ray_cast(i, angle, state, layout):
     direction = np.array([np.cos(angle), np.sin(angle)])
     origin = state["robot_pos"][i] + ROBOT_RADIUS * direction
     hits = [(ray_walls(origin, direction), WALL)]
-    hits += [(ray_disc(origin, direction, c, CYLINDER_RADIUS), CYLINDER) for c in layout["cylinders"]]
+    hits += [
+        (ray_disc(origin, direction, c, CYLINDER_RADIUS), CYLINDER) for c in layout["cylinders"]
+    ]
     hits += [
         (ray_box(origin, direction, lo, hi), GATE)
         for lo, hi in zip(layout["gate_lo"], layout["gate_hi"], strict=True)
@@ -213,7 +213,10 @@ def argos_reading(distance, proximity_range):
     return ARGOS_NUMERATOR / (distance + ARGOS_OFFSET)
 
 
-def readings(state, layout, proximity_range=2.0, facing_half_angle=np.deg2rad(60.0)):
+FACING_HALF_ANGLE = np.deg2rad(60.0)
+
+
+def readings(state, layout, proximity_range=2.0, facing_half_angle=FACING_HALF_ANGLE):
     """(N, 24) readings and (N, 24) hit kinds (MISS where out of range or zeroed).
 
     Rays within `facing_half_angle` of the direction to the payload are zeroed; a detached

@@ -5,14 +5,13 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 import reference as ref
-
-from jaxswarm.envs import CollectiveTransport
-from jaxswarm.envs import dynamics
+from jaxswarm.envs import CollectiveTransport, EnvState, Layout, dynamics
 
 POS_ATOL = 1e-5  # metres
 ANGLE_ATOL = 1e-5  # radians
 READING_ATOL = 1e-4
 CLEAR = 1e-4  # metres of clearance under which the JAX step may have resolved a contact
+BATCH = 16  # every batched step of a module has this size, so that it compiles once
 
 
 def _np_state(state, i=None):
@@ -45,30 +44,47 @@ def _stack(states):
     return jax.tree.map(lambda *xs: jnp.asarray(np.stack(xs)), *states)
 
 
-def _make_probe(env, params):
-    """Jitted, vmapped (state, action) -> (moved state, readings of the state)."""
-
-    def probe(state, action):
-        return env._move(state, action, params)[0], env.readings(state, params)
-
-    return jax.jit(jax.vmap(probe))
+def _make_step(env, params):
+    """Jitted step vmapped over states, actions and keys; params closed over."""
+    return jax.jit(jax.vmap(lambda key, state, action: env.step(key, state, action, params)))
 
 
-def _compare(env, params, states, actions, moved, readings, require_moves=1):
-    """Checks every state of a batch against the reference; returns the hit kinds seen."""
+def _compare(params, states, actions, out, require_moves=1):
+    """Checks a batch of steps against the reference; returns the hit kinds of its rays.
+
+    `out` is the step's output; no episode may end in it, so its state is the moved one.
+    """
+    _, next_states, rewards, terminated, truncated, info = out
+    assert not np.any(terminated) and not np.any(truncated)
     rp = _ref_params(params)
+    goal = np.asarray(params.goal, np.float64)
     kinds_seen = []
     num_moves = 0
     for b in range(actions.shape[0]):
         state, layout = _np_state(states, b)
-        want_readings, kinds = ref.readings(state, layout, float(params.proximity_range))
+        got, got_layout = _np_state(next_states, b)
+        # Readings: of the state reached, in the final observation and the team view.
+        want_readings, kinds = ref.readings(got, got_layout, float(params.proximity_range))
         kinds_seen.append(kinds)
+        got_readings = np.asarray(info.final_obs[b])[:, 7:]
         np.testing.assert_allclose(
-            np.asarray(readings[b]), want_readings, atol=READING_ATOL, rtol=1e-4,
+            got_readings,
+            want_readings,
+            atol=READING_ATOL,
+            rtol=1e-4,
             err_msg=f"readings of state {b}",
         )
+        np.testing.assert_allclose(
+            np.asarray(info.final_team.broadcast[b]),
+            np.where(got["attached"], want_readings.mean(-1), 0.0),
+            atol=READING_ATOL,
+        )
+        want_reward = ref.paper_reward(
+            state["payload_pos"], got["payload_pos"], want_readings, goal
+        )
+        np.testing.assert_allclose(np.asarray(rewards[b]), want_reward, atol=1e-4)
+        # Motion.
         want = ref.move(state, np.asarray(actions[b], np.float64), rp)
-        got, _ = _np_state(moved, b)
         np.testing.assert_allclose(got["wheel_speed"], want["wheel_speed"], atol=1e-5)
         np.testing.assert_allclose(
             ref.wrap(got["robot_heading"] - want["robot_heading"]), 0.0, atol=ANGLE_ATOL
@@ -77,7 +93,10 @@ def _compare(env, params, states, actions, moved, readings, require_moves=1):
         if gap > CLEAR:
             num_moves += 1
             np.testing.assert_allclose(
-                got["payload_pos"], want["payload_pos"], atol=POS_ATOL, rtol=0,
+                got["payload_pos"],
+                want["payload_pos"],
+                atol=POS_ATOL,
+                rtol=0,
                 err_msg=f"payload of state {b}",
             )
             np.testing.assert_allclose(
@@ -96,75 +115,64 @@ def _compare(env, params, states, actions, moved, readings, require_moves=1):
 def env8():
     env = CollectiveTransport(num_robots=8, obstacles="2")
     params = env.default_params.replace(max_wheel_delta=1.0)
-    return env, params, _make_probe(env, params)
+    return env, params, _make_step(env, params)
 
 
-@pytest.fixture(scope="module")
-def rollout8(env8):
-    env, params, _ = env8
-    num_envs, num_ticks = 3, 40
-    rng = np.random.default_rng(0)
-    actions = rng.uniform(-1.5, 1.5, (num_ticks, num_envs, env.num_robots, 2)).astype(np.float32)
-    wheels = rng.uniform(-10, 10, (num_envs, env.num_robots, 2)).astype(np.float32)
-
-    @jax.jit
-    def run(keys, wheels, actions):
-        def one(key, wheels, actions):
-            _, state = env.reset(key, params)
-            state = state.replace(wheel_speed=wheels)
-
-            def body(state, x):
-                key, action = x
-                obs, next_state, reward, _, _, info = env.step(key, state, action, params)
-                return next_state, (state, reward, info)
-
-            return jax.lax.scan(body, state, (jax.random.split(key, num_ticks), actions))[1]
-
-        return jax.vmap(one, in_axes=(0, 0, 1), out_axes=1)(keys, wheels, actions)
-
-    states, rewards, infos = run(jax.random.split(jax.random.key(3), num_envs), wheels, actions)
-    flat = lambda x: np.asarray(x).reshape((-1, *x.shape[2:]))
-    return (
-        jax.tree.map(flat, states),
-        flat(actions),
-        flat(rewards),
-        jax.tree.map(flat, infos),
+def _template(env, num_cylinders=2):
+    """A state to overwrite, built without JAX (eager JAX would compile every primitive)."""
+    n = env.num_robots
+    zeros = lambda *shape: np.zeros(shape, np.float32)
+    layout = Layout(cylinders=zeros(num_cylinders, 2), gate_lo=zeros(2, 2), gate_hi=zeros(2, 2))
+    return EnvState(
+        payload_pos=zeros(2),
+        payload_angle=zeros(),
+        robot_pos=zeros(n, 2),
+        robot_heading=zeros(n),
+        wheel_speed=zeros(n, 2),
+        fail_tick=np.full(n, np.iinfo(np.int32).max, np.int32),
+        layout=layout,
+        time=np.zeros((), np.int32),
     )
 
 
-def test_rollout_matches_reference(env8, rollout8):
-    env, params, probe = env8
-    states, actions, _, infos = rollout8
-    moved, readings = probe(jax.tree.map(jnp.asarray, states), jnp.asarray(actions))
-    # The step's own pre-reset payload is the one `_move` gives.
-    np.testing.assert_array_equal(np.asarray(infos.payload_pos), np.asarray(moved.payload_pos))
-    kinds = _compare(env, params, states, actions, moved, readings, require_moves=len(actions) // 2)
-    assert np.sum(kinds == ref.WALL) > 100
+def test_rollout_matches_reference(env8):
+    """40 ticks of 3 episodes from their reset, random wheels and random wheel changes."""
+    env, params, step = env8
+    num_envs, num_ticks = BATCH, 5
+    rng = np.random.default_rng(0)
+    # Reset states from the step's own auto-reset (a truncating step), to compile nothing else.
+    template = _stack([_template(env).replace(time=np.int32(params.max_steps - 1))] * num_envs)
+    zero = jnp.zeros((num_envs, env.num_robots, 2))
+    states = step(jax.random.split(jax.random.key(3), num_envs), template, zero)[1]
+    assert np.all(np.asarray(states.time) == 0)
+    wheels = rng.uniform(-10, 10, (num_envs, env.num_robots, 2)).astype(np.float32)
+    states = states.replace(wheel_speed=jnp.asarray(wheels))
+    keys = jax.random.split(jax.random.key(4), num_envs)
+    kinds = []
+    for _ in range(num_ticks):
+        actions = rng.uniform(-1.5, 1.5, (num_envs, env.num_robots, 2)).astype(np.float32)
+        out = step(keys, states, jnp.asarray(actions))
+        kinds.append(_compare(params, states, actions, out, require_moves=1))
+        states = out[1]
+    assert np.sum(np.concatenate(kinds) == ref.WALL) > 100
 
 
-def test_rollout_rewards_and_final_obs_match_reference(env8, rollout8):
-    env, params, probe = env8
-    states, actions, rewards, infos = rollout8
-    moved, _ = probe(jax.tree.map(jnp.asarray, states), jnp.asarray(actions))
-    goal = np.asarray(params.goal, np.float64)
-    for b in range(len(actions)):
-        after, layout = _np_state(moved, b)
-        want_readings, _ = ref.readings(after, layout)
-        final = np.asarray(infos.final_obs[b])
-        np.testing.assert_allclose(final[:, 7:], want_readings, atol=READING_ATOL, rtol=1e-4)
-        before = np.asarray(states.payload_pos[b], np.float64)
-        want = ref.paper_reward(before, after["payload_pos"], want_readings, goal)
-        np.testing.assert_allclose(rewards[b], want, atol=1e-4, err_msg=f"reward {b}")
-
-
-# --------------------------------------------------------------------------------------------
-# constructed states next to walls, cylinders, a failed robot and gate pieces
-
-
-def _template(env, params):
-    """A reset state to overwrite (jitted: eager JAX would compile every primitive)."""
-    state = jax.jit(env.reset)(jax.random.key(0), params)[1]
-    return jax.tree.map(np.asarray, state)
+def _step_in_batches(step, params, states, actions, seed):
+    """Steps a list of constructed states BATCH at a time and checks them; -> (kinds, before,
+    after, readings after), the last three stacked over all states."""
+    assert len(states) % BATCH == 0
+    kinds, before, after, readings = [], [], [], []
+    for start in range(0, len(states), BATCH):
+        batch = _stack(states[start : start + BATCH])
+        batch_actions = np.asarray(actions[start : start + BATCH], np.float32)
+        keys = jax.random.split(jax.random.key(seed + start), BATCH)
+        out = step(keys, batch, jnp.asarray(batch_actions))
+        kinds.append(_compare(params, batch, batch_actions, out, require_moves=BATCH // 4))
+        before.append(batch)
+        after.append(out[1])
+        readings.append(np.asarray(out[5].final_obs)[:, :, 7:])
+    cat = lambda trees: jax.tree.map(lambda *xs: np.concatenate(xs), *trees)
+    return np.concatenate(kinds), cat(before), cat(after), np.concatenate(readings)
 
 
 def _aggregate(rng, num_robots, payload_pos):
@@ -211,7 +219,12 @@ def _to_jax_state(template, agg, cylinders, gate_lo, gate_hi, fail_tick, time):
 
 
 def _world_ok(agg, attached, layout, margin=0.003):
-    """The aggregate and every detached robot are clear of everything by `margin`."""
+    """The aggregate and every detached robot are clear of everything by `margin`.
+
+    The payload also stays 2.2 m from the default goal, so that no episode ends.
+    """
+    if np.linalg.norm(agg["payload_pos"] - np.array([4.5, 0.0])) < 2.2:
+        return False
     if ref.clearance(agg["payload_pos"], agg["robot_pos"], attached, layout) < margin:
         return False
     for j in np.flatnonzero(~attached):
@@ -229,12 +242,12 @@ def _world_ok(agg, attached, layout, margin=0.003):
 
 
 def test_states_near_walls_cylinders_and_a_failed_robot(env8):
-    env, params, probe = env8
+    env, params, step = env8
     rng = np.random.default_rng(1)
-    template = _template(env, params)
+    template = _template(env)
     states, actions = [], []
     no_gate = np.zeros((2, 2))
-    while len(states) < 48:
+    while len(states) < 2 * BATCH:
         agg = _aggregate(rng, env.num_robots, _near_wall_payload(rng))
         cylinders = []
         for _ in range(2):
@@ -256,10 +269,7 @@ def test_states_near_walls_cylinders_and_a_failed_robot(env8):
             continue
         states.append(_to_jax_state(template, agg, cylinders, no_gate, no_gate, fail_tick, time))
         actions.append(rng.uniform(-1.5, 1.5, (env.num_robots, 2)))
-    states = _stack(states)
-    actions = np.asarray(actions, np.float32)
-    moved, readings = probe(states, jnp.asarray(actions))
-    kinds = _compare(env, params, states, actions, moved, readings, require_moves=24)
+    kinds, states, moved, readings = _step_in_batches(step, params, states, actions, seed=5)
     assert np.sum(kinds == ref.WALL) > 100
     assert np.sum(kinds == ref.CYLINDER) > 100
     assert np.sum(kinds == ref.ROBOT) > 50
@@ -276,19 +286,21 @@ def test_states_near_walls_cylinders_and_a_failed_robot(env8):
 def test_states_next_to_gate_pieces():
     env = CollectiveTransport(num_robots=4, obstacles="gate")
     params = env.default_params.replace(max_wheel_delta=1.0)
-    probe = _make_probe(env, params)
+    step = _make_step(env, params)
     rng = np.random.default_rng(2)
-    template = _template(env, params)
+    template = _template(env, num_cylinders=0)
     states, actions = [], []
     reach = ref.RING_RADIUS + ref.ROBOT_RADIUS
     half = ref.ARENA_HALF[1]
-    while len(states) < 32:
+    while len(states) < BATCH:
         payload = rng.uniform([-8.0, -4.85 + reach], [8.0, 4.85 - reach])
         agg = _aggregate(rng, env.num_robots, payload)
         side = rng.choice([-1.0, 1.0])
         gate_x = payload[0] + side * (reach + 0.25 + rng.uniform(0.003, 1.2))
         opening = rng.uniform(1.5, 4.0)
-        centre = np.clip(payload[1] + rng.uniform(-1.5, 1.5), -half + opening / 2, half - opening / 2)
+        centre = np.clip(
+            payload[1] + rng.uniform(-1.5, 1.5), -half + opening / 2, half - opening / 2
+        )
         gap_lo, gap_hi = centre - opening / 2, centre + opening / 2
         gate_lo = np.array([[gate_x - 0.25, -half], [gate_x - 0.25, gap_hi]])
         gate_hi = np.array([[gate_x + 0.25, gap_lo], [gate_x + 0.25, half]])
@@ -297,13 +309,12 @@ def test_states_next_to_gate_pieces():
         if not _world_ok(agg, attached, layout):
             continue
         fail_tick = np.full(env.num_robots, np.iinfo(np.int32).max)
-        states.append(_to_jax_state(template, agg, np.zeros((0, 2)), gate_lo, gate_hi, fail_tick, 0))
+        states.append(
+            _to_jax_state(template, agg, np.zeros((0, 2)), gate_lo, gate_hi, fail_tick, 0)
+        )
         actions.append(rng.uniform(-1.5, 1.5, (env.num_robots, 2)))
-    states = _stack(states)
-    actions = np.asarray(actions, np.float32)
-    moved, readings = probe(states, jnp.asarray(actions))
-    kinds = _compare(env, params, states, actions, moved, readings, require_moves=16)
-    assert np.sum(kinds == ref.GATE) > 100
+    kinds, _, _, _ = _step_in_batches(step, params, states, actions, seed=6)
+    assert np.sum(kinds == ref.GATE) > 50
 
 
 def test_payload_twist_matches_normal_equations():

@@ -71,7 +71,7 @@ def test_config_validation_names_field(field, value):
 def test_act_explores_within_bound_and_resets_noise(exploration):
     config = dataclasses.replace(SMALL, exploration=exploration, ou_sigma=3.0, gaussian_std=3.0)
     learner = make_ddpg(config, obs_dim=3, action_dim=2, action_bound=BOUND)
-    state = learner.init(jax.random.key(0), jnp.zeros(3), 4)
+    state = jax.jit(learner.init, static_argnums=2)(jax.random.key(0), jnp.zeros(3), 4)
     assert state.noise.shape == (4, 2)
     act = jax.jit(learner.act, static_argnums=3)
     obs = jax.random.normal(jax.random.key(1), (4, 3))
@@ -95,7 +95,7 @@ def test_policy_delay_and_twin_critics():
     config = CONFIGS["td3"]
     assert config.twin_critics and config.policy_delay == 2
     learner = make_ddpg(config, obs_dim=3)
-    state = learner.init(jax.random.key(0), jnp.zeros(3), 1)
+    state = jax.jit(learner.init, static_argnums=2)(jax.random.key(0), jnp.zeros(3), 1)
     # two critics with a leading axis, initialised differently
     kernel = state.params["critic"]["params"]["MLP_0"]["Dense_0"]["kernel"]
     assert kernel.shape[0] == 2 and not np.allclose(kernel[0], kernel[1])
@@ -127,7 +127,7 @@ def test_probe_reward_equals_action_saturates_at_bound(algo):
     assert np.all(np.asarray(a[:, 0]) > 0.9 * BOUND), np.asarray(a[:, 0]).min()
 
 
-@pytest.mark.parametrize("algo", ["ddpg", "td3"])
+@pytest.mark.parametrize("algo", ["ddpg", pytest.param("td3", marks=pytest.mark.slow)])
 def test_probe_two_step_chain_gives_gamma(algo):
     # s0 -(r=0)-> s1 -(r=1, terminated)->; Q(s1, a) = 1, Q(s0, a) = gamma.
     # The s1 half is the one-step constant-reward probe (Q = r).

@@ -1,6 +1,5 @@
 """DQN/DDQN: config validation, act, probe environments (rejax-style)."""
 
-import dataclasses
 import functools
 
 import jax
@@ -75,13 +74,17 @@ def test_act_shapes_dtypes_and_epsilon():
     greedy, _ = act(jax.random.key(2), state, obs, False)
     np.testing.assert_array_equal(greedy, learner.policy(state, obs))
     assert learner.reset_exploration(state, jnp.ones(5, bool)) is state
-    # epsilon comes from the learning-iteration counter
-    late = state.replace(step=jnp.asarray(10**7, jnp.int32))
-    many_obs = jnp.tile(obs[:1], (2000, 1))
-    late_state = learner.init(jax.random.key(0), jnp.zeros(3), 2000).replace(step=late.step)
-    a_late, _ = act(jax.random.key(3), late_state, many_obs, True)
-    greedy_frac = np.mean(np.asarray(a_late) == int(learner.policy(state, obs[:1])[0]))
-    assert greedy_frac > 0.97  # epsilon 0.01: ~99.1 % greedy
+    # epsilon comes from the learning-iteration counter: 1 at step 0, 0 from step 2 on here
+    sched = make_dqn(DQNConfig(hidden=(8,), epsilon_end=0.0, epsilon_decay=0.5), obs_dim=3)
+    act_s = jax.jit(sched.act, static_argnums=3)
+    state = sched.init(jax.random.key(0), jnp.zeros(3), 5)
+    many = jax.random.normal(jax.random.key(4), (5, 3))
+    late = state.replace(step=jnp.asarray(2, jnp.int32))
+    for i in range(5):
+        a_late, _ = act_s(jax.random.key(i), late, many, True)
+        np.testing.assert_array_equal(a_late, sched.policy(late, many))
+    draws = np.stack([act_s(jax.random.key(i), state, many, True)[0] for i in range(40)])
+    assert len(np.unique(draws)) > 5  # epsilon 1: uniform over the 9 actions
 
 
 def test_probe_one_step_constant_reward():

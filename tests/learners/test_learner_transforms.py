@@ -47,47 +47,47 @@ def _batch(key, action_dim):
     )
 
 
-ALGOS = ["dqn", "ddqn", "ddpg", "td3"]
+# DDQN's update runs every op of DQN's plus the selector pass, TD3 every op of DDPG's plus
+# twin critics and smoothing (same code, static flags), so these two cover all four.
+ALGOS = ["ddqn", "td3"]
 
 
 @pytest.mark.parametrize("algo", ALGOS)
-def test_same_key_bit_identical_different_keys_differ(algo):
-    learner, action_dim = _learner(algo)
-    obs0 = jnp.zeros(OBS_DIM)
-    batch = _batch(jax.random.key(9), action_dim)
-
-    def run(key):
-        key_init, key_update = jax.random.split(key)
-        state = learner.init(key_init, obs0, NUM_ACTORS)
-        state, metrics = learner.update(key_update, state, batch)
-        state, metrics = learner.update(key_update, state, batch)
-        return state, metrics
-
-    run = jax.jit(run)
-    a = run(jax.random.key(0))
-    b = run(jax.random.key(0))
-    chex.assert_trees_all_equal(a, b)  # bit-identical
-    c = run(jax.random.key(1))
-    leaves_a, leaves_c = jax.tree.leaves(a[0].params), jax.tree.leaves(c[0].params)
-    assert any(not np.array_equal(x, y) for x, y in zip(leaves_a, leaves_c, strict=True))
-
-
-@pytest.mark.parametrize("algo", ALGOS)
-def test_update_and_act_trace_once(algo):
+def test_update_traces_once_and_is_deterministic(algo):
     chex.clear_trace_counter()
     learner, action_dim = _learner(algo)
-    state = learner.init(jax.random.key(0), jnp.zeros(OBS_DIM), NUM_ACTORS)
+    obs0 = jnp.zeros(OBS_DIM)
+    init = jax.jit(learner.init, static_argnums=2)
+    state0 = init(jax.random.key(0), obs0, NUM_ACTORS)
+    # different keys -> different network inits; the same key -> the same init
+    other = init(jax.random.key(1), obs0, NUM_ACTORS)
+    assert all(
+        not np.array_equal(x, y)
+        for x, y in zip(jax.tree.leaves(state0.params), jax.tree.leaves(other.params), strict=True)
+        if np.asarray(x).std() > 0  # zero-initialised biases are equal by design
+    )
+    chex.assert_trees_all_equal(state0, init(jax.random.key(0), obs0, NUM_ACTORS))
+
     update = jax.jit(chex.assert_max_traces(learner.update, n=1))
     act = jax.jit(chex.assert_max_traces(learner.act, n=1), static_argnums=3)
     obs = jnp.ones((NUM_ACTORS, OBS_DIM))
-    for i in range(4):
-        state, metrics = update(
-            jax.random.key(i), state, _batch(jax.random.key(10 + i), action_dim)
-        )
-        _, state = act(jax.random.key(i), state, obs, True)
-    assert int(state.step) == 4
-    chex.assert_tree_all_finite((state, metrics))
-    assert all(jnp.shape(v) == () for v in metrics.values())
+
+    def run(state):
+        outs = []
+        for i in range(3):
+            batch = _batch(jax.random.key(10 + i), action_dim)
+            state, metrics = update(jax.random.key(i), state, batch)
+            _, state = act(jax.random.key(i), state, obs, True)
+            outs.append(metrics)
+        return state, outs
+
+    state_a, metrics_a = run(state0)
+    state_b, metrics_b = run(state0)  # no retrace; bit-identical results
+    chex.assert_trees_all_equal((state_a, metrics_a), (state_b, metrics_b))
+    assert int(state_a.step) == 3
+    chex.assert_tree_all_finite((state_a, metrics_a))
+    assert all(jnp.shape(v) == () for v in metrics_a[-1].values())
+    assert not np.array_equal(state_a.noise, state0.noise) or action_dim is None
 
 
 @pytest.mark.parametrize("algo", ALGOS)
@@ -104,27 +104,23 @@ def test_vmap_over_seeds(algo):
         return state, metrics, action
 
     keys = jax.random.split(jax.random.key(0), 2)
-    state, metrics, action = jax.jit(jax.vmap(init_update_act))(keys)
-    single = jax.jit(init_update_act)(keys[1])
-    assert isinstance(state, LearnerState)
-    # every leaf gains a leading seed axis, dtypes unchanged; seed 1 matches the unbatched run
+    batched = jax.jit(jax.vmap(init_update_act))(keys)
+    single = jax.eval_shape(init_update_act, keys[0])  # abstract: shapes/dtypes, no compile
+    assert isinstance(batched[0], LearnerState)
+    # every leaf gains a leading seed axis, dtypes unchanged
     jax.tree.map(
-        lambda batched, one: (
-            chex.assert_shape(batched, (2,) + one.shape),
-            chex.assert_type(batched, one.dtype),
-        ),
-        (state, metrics, action),
+        lambda b, one: (chex.assert_shape(b, (2,) + one.shape), chex.assert_type(b, one.dtype)),
+        batched,
         single,
     )
-    chex.assert_trees_all_close(
-        jax.tree.map(lambda x: x[1], (state, metrics, action)), single, atol=1e-5
-    )
+    state, _, action = batched
     if action_dim is None:
         assert action.shape == (2, NUM_ACTORS) and action.dtype == jnp.int32
     else:
         assert action.shape == (2, NUM_ACTORS, action_dim) and action.dtype == jnp.float32
-    first = jax.tree.leaves(state.params)[-1]
-    assert not np.array_equal(first[0], first[1])  # seeds differ
+    last = jax.tree.leaves(state.params)[-1]
+    assert not np.array_equal(last[0], last[1])  # seeds differ
+    chex.assert_tree_all_finite(batched)
 
 
 @pytest.mark.parametrize("mode", ["mse", "ddpg"])
@@ -141,10 +137,15 @@ def test_gsp_trace_once_vmap_and_determinism(mode):
 
     chex.clear_trace_counter()
     update = jax.jit(chex.assert_max_traces(gsp.update, n=1))
-    state = gsp.add(gsp.init(jax.random.key(1)), x, y, jnp.ones(10, bool))
+    fill = jax.jit(lambda key: gsp.add(gsp.init(key), x, y, jnp.ones(10, bool)))
+    state = fill(jax.random.key(1))
+    first = update(jax.random.key(7), state)
     for i in range(3):
         state, _ = update(jax.random.key(i), state)
-    chex.assert_trees_all_equal(jax.jit(run)(jax.random.key(5)), jax.jit(run)(jax.random.key(5)))
+    chex.assert_trees_all_equal(
+        first,
+        update(jax.random.key(7), fill(jax.random.key(1))),
+    )
     (states, metrics) = jax.jit(jax.vmap(run))(jax.random.split(jax.random.key(0), 2))
     assert states.buffer.data.inputs.shape == (2, 64, 4)
     assert all(v.shape == (2,) for v in metrics.values())

@@ -1,0 +1,162 @@
+"""Episode ends (termination, truncation, auto-reset) and the random layouts' zones."""
+
+import chex
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+import reference as ref
+from jaxswarm.envs import CollectiveTransport
+
+NUM_ROBOTS = 4
+NUM_RESETS = 500
+
+
+@pytest.fixture(scope="module")
+def free():
+    """An obstacle-free environment with its step and reset jitted once (params traced)."""
+    env = CollectiveTransport(num_robots=NUM_ROBOTS, obstacles="0")
+    return env, jax.jit(env.step), jax.jit(env.reset)
+
+
+def test_terminates_when_payload_enters_goal(free):
+    env, step, reset = free
+    params = env.default_params
+    _, state = reset(jax.random.key(0), params)
+    goal = np.asarray(params.goal)
+    start = goal - np.array([params.goal_radius + 0.05, 0.0])  # 5 cm outside the goal disc
+    angle = state.payload_angle
+    state = state.replace(
+        payload_pos=jnp.asarray(start, jnp.float32),
+        robot_pos=jnp.asarray(start, jnp.float32) + 0.6 * geo.unit(angle + env.ring_angle),
+        robot_heading=jnp.zeros(NUM_ROBOTS),  # facing the goal (+x)
+        wheel_speed=jnp.full((NUM_ROBOTS, 2), params.max_wheel_speed),
+    )
+    action = jnp.zeros((NUM_ROBOTS, 2))
+    # Full speed is 0.1 m/s, 1 cm a tick: 5 cm take 5 or 6 ticks (the disc is open).
+    for tick in range(1, 20):
+        key = jax.random.key(100 + tick)
+        obs, next_state, reward, terminated, truncated, info = step(key, state, action, params)
+        inside = np.linalg.norm(np.asarray(info.payload_pos) - goal) < params.goal_radius
+        assert bool(terminated) == inside, tick
+        assert not bool(truncated)
+        if terminated:
+            break
+        np.testing.assert_allclose(
+            np.asarray(info.payload_pos) - np.asarray(state.payload_pos), [0.01, 0.0], atol=1e-5
+        )
+        state = next_state
+    assert bool(terminated) and tick in (5, 6), tick
+    # The observation and state returned are the next episode's first ones.
+    reset_obs, reset_state = reset(key, params)
+    chex.assert_trees_all_equal(obs, reset_obs)
+    chex.assert_trees_all_equal(next_state, reset_state)
+    assert int(next_state.time) == 0
+    # The final observation is of the state reached: payload-goal distance under the radius.
+    assert not np.allclose(np.asarray(info.final_obs), np.asarray(obs))
+    final_distance = np.asarray(info.final_obs)[:, 4] * 15.0
+    np.testing.assert_allclose(final_distance, np.linalg.norm(np.asarray(info.payload_pos) - goal))
+    assert np.all(final_distance < params.goal_radius)
+
+
+def test_truncates_exactly_at_max_steps(free):
+    env, step, reset = free
+    params = env.default_params.replace(max_steps=50)
+    _, state = reset(jax.random.key(1), params)
+    action = np.zeros((NUM_ROBOTS, 2), np.float32)  # standing still: never reaches the goal
+    for tick in range(1, 51):
+        key = jax.random.key(tick)
+        obs, next_state, _, terminated, truncated, info = step(key, state, action, params)
+        assert not bool(terminated)
+        assert bool(truncated) == (tick == 50), tick
+        if tick < 50:
+            assert int(next_state.time) == tick
+            state = next_state
+    chex.assert_trees_all_equal((obs, next_state), reset(key, params))
+    np.testing.assert_array_equal(np.asarray(info.payload_pos), np.asarray(state.payload_pos))
+
+
+def _reset_many(obstacles, params, num=NUM_RESETS):
+    """-> ((obs, state, clearance), (env, run, keys)) of `num` resets; the clearance of each start
+    comes from the NumPy reference, not from the environment's own contact code."""
+    env = CollectiveTransport(num_robots=NUM_ROBOTS, obstacles=obstacles)
+    run = jax.jit(jax.vmap(env.reset, (0, None)))
+    keys = jax.random.split(jax.random.key(11), num)
+    return _with_clearance(run(keys, params)), (env, run, keys)
+
+
+def _with_clearance(out):
+    obs, state = jax.tree.map(np.asarray, out)
+    attached = np.ones(NUM_ROBOTS, bool)
+    gaps = []
+    for b in range(len(obs)):
+        layout = {
+            "cylinders": state.layout.cylinders[b],
+            "gate_lo": state.layout.gate_lo[b],
+            "gate_hi": state.layout.gate_hi[b],
+        }
+        gaps.append(ref.clearance(state.payload_pos[b], state.robot_pos[b], attached, layout))
+    return obs, state, np.array(gaps)
+
+
+@pytest.fixture(scope="module")
+def cylinder_resets():
+    env = CollectiveTransport(num_robots=NUM_ROBOTS, obstacles="4")
+    return _reset_many("4", env.default_params)[0]
+
+
+@pytest.fixture(scope="module")
+def gate_resets():
+    env = CollectiveTransport(num_robots=NUM_ROBOTS, obstacles="gate")
+    return _reset_many("gate", env.default_params)
+
+
+def _check_start(obs, state, clearance):
+    payload = state.payload_pos
+    assert np.all(payload[:, 0] >= -9.115) and np.all(payload[:, 0] <= -5.885)
+    assert np.all(payload[:, 1] >= -4.115) and np.all(payload[:, 1] <= 4.115)
+    # Spread over the zone, not stuck in a corner of it.
+    assert np.ptp(payload[:, 0]) > 2.5 and np.ptp(payload[:, 1]) > 7.0
+    np.testing.assert_allclose(
+        np.linalg.norm(state.robot_pos - payload[:, None], axis=-1), 0.6, atol=1e-5
+    )
+    assert clearance.min() >= 0.0, clearance.min()
+    assert np.all(state.wheel_speed == 0) and np.all(state.time == 0)
+    chex.assert_tree_all_finite((obs, state))
+
+
+def test_cylinder_layouts_in_their_zone_and_clear(cylinder_resets):
+    obs, state, clearance = cylinder_resets
+    _check_start(obs, state, clearance)
+    cylinders = state.layout.cylinders  # (num, 4, 2)
+    assert cylinders.shape == (NUM_RESETS, 4, 2)
+    assert np.all(cylinders[..., 0] >= -5.0) and np.all(cylinders[..., 0] <= 0.0)
+    assert np.all(cylinders[..., 1] >= -4.115) and np.all(cylinders[..., 1] <= 4.115)
+    assert np.ptp(cylinders[..., 0]) > 4.0 and np.ptp(cylinders[..., 1]) > 7.0
+
+
+def test_gate_layouts_in_their_zone_with_the_opening(gate_resets):
+    (obs, state, clearance), _ = gate_resets
+    _check_start(obs, state, clearance)
+    lo, hi = state.layout.gate_lo, state.layout.gate_hi  # (num, 2, 2): bottom and top piece
+    centre_x = (lo[..., 0] + hi[..., 0]) / 2
+    assert np.all(centre_x >= -5.0) and np.all(centre_x <= 0.0)
+    np.testing.assert_allclose(hi[..., 0] - lo[..., 0], 0.5, atol=1e-5)  # 0.5 m thick
+    np.testing.assert_allclose(centre_x[:, 0], centre_x[:, 1])
+    # The pieces run from the walls to the opening, which lies wholly inside the arena.
+    np.testing.assert_allclose(lo[:, 0, 1], -4.85, atol=1e-5)
+    np.testing.assert_allclose(hi[:, 1, 1], 4.85, atol=1e-5)
+    gap_lo, gap_hi = hi[:, 0, 1], lo[:, 1, 1]
+    np.testing.assert_allclose(gap_hi - gap_lo, 4.0, atol=1e-5)
+    assert np.all(gap_lo >= -4.85 - 1e-6) and np.all(gap_hi <= 4.85 + 1e-6)
+    assert np.ptp(gap_lo) > 4.0  # the opening's position is drawn
+
+
+def test_full_gate_opening_gives_no_gate_pieces(gate_resets):
+    (_, state_default, _), (env, run, keys) = gate_resets
+    params = env.default_params.replace(gate_opening=9.7)
+    _, state, clearance = _with_clearance(run(keys, params))
+    assert np.all(np.any(state.layout.gate_hi <= state.layout.gate_lo, axis=-1))  # both empty
+    assert clearance.min() >= 0.0
+    # With the default 4 m opening both pieces exist.
+    assert np.all(state_default.layout.gate_hi > state_default.layout.gate_lo)

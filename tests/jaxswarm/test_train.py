@@ -1,0 +1,102 @@
+"""The training loop: every algorithm and method runs, seeds differ, keys repeat, resume is exact."""
+
+import chex
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxswarm import checkpoint
+from jaxswarm.config import fast_config
+from jaxswarm.train import evaluate_carry, make_train
+
+TINY = {
+    "num_envs": 2,
+    "learning_starts": 10,
+    "total_ticks": 60,
+    "env.max_steps": 40,  # episodes end inside the run: resets and terminal bookkeeping run too
+    "gsp.batch_size": 8,
+}
+
+
+def tiny(algo, method, **extra):
+    fields = dict(TINY, algo=algo, method=method)
+    fields[f"{algo}.batch_size"] = 16
+    fields[f"{algo}.buffer_size"] = 2000
+    fields[f"{algo}.hidden"] = (16, 16)
+    fields["gsp.hidden"] = (8, 8)
+    fields.update(extra)
+    return fast_config(**fields)
+
+
+def leaves_equal(a, b):
+    a = jax.tree.leaves(jax.tree.map(lambda x: np.asarray(jax.random.key_data(x))
+                                     if jnp.issubdtype(x.dtype, jax.dtypes.prng_key)
+                                     else np.asarray(x), a))
+    b = jax.tree.leaves(jax.tree.map(lambda x: np.asarray(jax.random.key_data(x))
+                                     if jnp.issubdtype(x.dtype, jax.dtypes.prng_key)
+                                     else np.asarray(x), b))
+    return all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
+
+
+# Every algorithm and every method at least once, in four compilations.
+@pytest.mark.parametrize(
+    "algo,method", [("dqn", "gsp"), ("ddqn", "ic"), ("ddpg", "gk"), ("td3", "gsp")]
+)
+def test_end_to_end_two_seeds(algo, method):
+    trainer = make_train(tiny(algo, method))
+    keys = jax.vmap(jax.random.key)(jnp.arange(2))
+    carry = jax.jit(jax.vmap(trainer.train))(keys)
+    chex.assert_tree_all_finite(carry.learner.params)
+    assert np.all(np.asarray(carry.tick) == 60)
+    # 60 ticks of 2 envs with 40-tick episodes: each seed finished at least 2 episodes
+    assert np.all(np.asarray(carry.episodes) >= 2)
+    # every robot of every env stored a transition each tick (no failures here)
+    assert np.all(np.asarray(carry.replay.size) == 60 * 2 * 4)
+    assert np.all(np.asarray(carry.stats.updates) == 60 - 10)
+    # different seeds: different network inits and different layouts
+    first = jax.tree.leaves(carry.learner.params)[0]
+    assert not np.array_equal(np.asarray(first[0]), np.asarray(first[1]))
+    assert not np.array_equal(np.asarray(carry.env_state.payload_pos[0]),
+                              np.asarray(carry.env_state.payload_pos[1]))
+
+
+def test_same_key_is_bit_identical_and_compiles_once():
+    trainer = make_train(tiny("td3", "ic"))
+    chunk = jax.jit(chex.assert_max_traces(lambda c: trainer.run_chunk(c, 20), n=1))
+    init = jax.jit(trainer.init)
+    a = chunk(chunk(init(jax.random.key(3))))
+    b = chunk(chunk(init(jax.random.key(3))))
+    assert leaves_equal(a, b)
+
+
+def test_resume_from_checkpoint_equals_uninterrupted(tmp_path):
+    trainer = make_train(tiny("ddqn", "gsp"))
+    init = jax.jit(trainer.init)
+    chunk = jax.jit(lambda c: trainer.run_chunk(c, 25))
+    straight = chunk(chunk(init(jax.random.key(5))))
+    first = chunk(init(jax.random.key(5)))
+    checkpoint.save(str(tmp_path / "ckpt"), 25, first)
+    restored = checkpoint.restore(str(tmp_path / "ckpt"), init(jax.random.key(99)))
+    assert leaves_equal(restored, first)
+    resumed = chunk(restored)
+    assert leaves_equal(resumed, straight)
+
+
+def test_failed_robots_store_no_transitions():
+    config = tiny("td3", "gk", **{"num_robots": 8, "env.failures": True,
+                                  "env.failure_probability": 1.0, "env.failure_max_tick": 0,
+                                  "env.max_steps": 1000})
+    trainer = make_train(config)
+    carry = jax.jit(lambda k: trainer.run_chunk(trainer.init(k), 30))(jax.random.key(0))
+    # floor(0.75 * 8) = 6 robots fail at tick 0 in every env: 2 of 8 store, 30 ticks, 2 envs
+    assert int(carry.replay.size) == 30 * 2 * 2
+
+
+def test_greedy_evaluation_runs_and_reports_rates():
+    trainer = make_train(tiny("td3", "gsp"))
+    carry = jax.jit(trainer.init)(jax.random.key(0))
+    keys = jax.random.split(jax.random.key(1), 3)
+    result = jax.jit(lambda c: evaluate_carry(trainer, c, keys))(carry)
+    assert result.success.shape == (3,)
+    assert np.all((np.asarray(result.length) >= 1) & (np.asarray(result.length) <= 40))
