@@ -2,9 +2,9 @@
 
     python -m benchmarks.env_throughput [--batches 1 64 1024 4096] [--ticks 200] [--compare]
 
-One JSON object per batch size (env_steps_per_s counts environment ticks, robot_steps_per_s robot
-ticks). With --compare (needs the [compare] extra) VMAS's "transport" scenario runs at the same batch
-sizes in the same process and the ratio is printed.
+One JSON object per batch size (env_steps_per_s counts environment ticks, robot_steps_per_s
+robot ticks). With --compare (needs the [compare] extra) VMAS's "transport" scenario runs at the
+same batch sizes in the same process and the ratio is printed.
 """
 
 import argparse
@@ -12,9 +12,9 @@ import time
 
 import jax
 import jax.numpy as jnp
+from jaxswarm.envs import CollectiveTransport
 
 from benchmarks.common import emit, environment_record
-from jaxswarm.envs import CollectiveTransport
 
 
 def make_rollout(env, params, num_envs, num_ticks):
@@ -28,8 +28,10 @@ def make_rollout(env, params, num_envs, num_ticks):
             state, total = carry
             key_act, key_step = jax.random.split(key)
             action = jax.random.uniform(
-                key_act, (num_envs, env.num_robots, 2),
-                minval=-params.max_wheel_delta, maxval=params.max_wheel_delta,
+                key_act,
+                (num_envs, env.num_robots, 2),
+                minval=-params.max_wheel_delta,
+                maxval=params.max_wheel_delta,
             )
             obs, state, reward, terminated, truncated, _ = jax.vmap(
                 env.step, in_axes=(0, 0, 0, None)
@@ -60,8 +62,9 @@ def vmas_rate(num_envs, num_ticks):
     import torch
     import vmas
 
-    env = vmas.make_env("transport", num_envs=num_envs, device="cpu", continuous_actions=True,
-                        n_agents=4, seed=0)
+    env = vmas.make_env(
+        "transport", num_envs=num_envs, device="cpu", continuous_actions=True, n_agents=4, seed=0
+    )
     env.reset()
     actions = [torch.zeros((num_envs, 2)) for _ in range(4)]
     for _ in range(5):

@@ -1,13 +1,12 @@
 """Quasi-static motion of the robot aggregate and its contacts with the world.
 
-The foot-bots push with up to 15 N against a payload whose ground friction is near 1.5 N, so velocities
-settle within a couple of ticks; we solve for velocities directly instead of integrating forces.
-Each tick the payload twist (vx, vy, omega) is the weighted least-squares fit to every attached robot's
-wheel-commanded velocity at its grip point, rolling being cheap and sideways slip expensive.
+The foot-bots push with up to 15 N against a payload whose ground friction is near 1.5 N, so
+velocities settle within a couple of ticks; we solve for velocities instead of integrating forces.
+Each tick the payload twist (vx, vy, omega) is the weighted least-squares fit to every attached
+robot's wheel-commanded velocity at its grip point, rolling being cheap and sideways slip dear.
 """
 
 import jax.numpy as jnp
-
 from jaxswarm.envs import geometry as geo
 
 CONTACT_ITERATIONS = 4

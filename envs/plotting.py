@@ -1,12 +1,21 @@
 """Trajectory pictures: arena, obstacles, goal, the payload's path with the aggregate's heading."""
 
 import numpy as np
-
 from jaxswarm.envs import geometry as geo
 
 
-def plot_episode(ax, payload_path, heading_path, layout, robot_path=None, goal=(4.5, 0.0),
-                 goal_radius=2.0, heading_every=60, success=None, title=None):
+def plot_episode(
+    ax,
+    payload_path,
+    heading_path,
+    layout,
+    robot_path=None,
+    goal=(4.5, 0.0),
+    goal_radius=2.0,
+    heading_every=60,
+    success=None,
+    title=None,
+):
     """Draws one episode on a matplotlib axis.
 
     Args:
@@ -64,7 +73,7 @@ def save_episodes(path, episodes, columns=2, suptitle=None):
     fig, axes = plt.subplots(rows, columns, figsize=(6 * columns, 3.2 * rows), squeeze=False)
     for ax, episode in zip(axes.flat, episodes, strict=False):
         plot_episode(ax, **episode)
-    for ax in list(axes.flat)[len(episodes):]:
+    for ax in list(axes.flat)[len(episodes) :]:
         ax.axis("off")
     if suptitle:
         fig.suptitle(suptitle)

@@ -5,7 +5,6 @@ nearest of walls, cylinders, gate pieces and other robots (gripping or failed).
 """
 
 import jax.numpy as jnp
-
 from jaxswarm.envs import geometry as geo
 
 NUM_RAYS = 24
@@ -36,10 +35,10 @@ def reading(distance, proximity_range, model):
 def ray_distances(robot_pos, robot_heading, layout, has_gate=True):
     """Distance along each robot's rays to the nearest wall, obstacle or other robot, metres.
 
-    The payload is left out on purpose: a ray more than 56.4 deg from the direction to the payload
-    passes it by (its centre lies 0.6 |sin(angle)| > 0.5 m from the ray's line), and every ray within
-    60 deg is zeroed anyway (`payload_facing`). Components are kept in separate arrays so that the
-    innermost axis is a long one for the vector units, not a pair (x, y).
+    The payload is left out on purpose: a ray more than 56.4 deg from the direction to the
+    payload passes it by (its centre lies 0.6 |sin(angle)| > 0.5 m from the ray's line), and
+    every ray within 60 deg is zeroed anyway (`payload_facing`). Components are kept in separate
+    arrays so that the innermost axis is a long one for the vector units, not a pair (x, y).
 
     Args:
       robot_pos: (N, 2) centres of every robot (gripping or failed); robot i never sees itself.
@@ -80,7 +79,9 @@ def ray_distances(robot_pos, robot_heading, layout, has_gate=True):
     if has_gate:
         origin = jnp.stack([ox, oy], axis=-1)[:, :, None]
         direction = jnp.stack([dx, dy], axis=-1)[:, :, None]
-        to_gate = geo.ray_box(origin, direction, layout.gate_lo[None, None], layout.gate_hi[None, None])
+        to_gate = geo.ray_box(
+            origin, direction, layout.gate_lo[None, None], layout.gate_hi[None, None]
+        )
         nearest = jnp.minimum(nearest, jnp.min(to_gate, axis=-1))
     return nearest
 

@@ -1,7 +1,7 @@
 """Collective transport: N foot-bots grip a payload and carry it to a goal past obstacles.
 
 Observation of robot i, (31,) float32, in robot i's frame (x along its heading):
-  [0:2]   robot -> goal vector / 15 m        (the arena's diagonal is ~22 m; values stay in ~[-1, 1])
+  [0:2]   robot -> goal vector / 15 m        (the farthest start is ~14 m away: values in ~[-1, 1])
   [2:4]   robot -> payload vector / 0.6 m    (a unit vector: the grip ring's radius is 0.6 m)
   [4]     |payload -> goal| / 15 m
   [5:7]   own wheel speeds (left, right) / 10 cm/s
@@ -11,8 +11,8 @@ Action, (N, 2) float32: the change of (left, right) wheel speed this tick, cm/s,
   policy never reaches the state. `discrete_to_wheel_delta` maps the 9 discrete actions to it.
 Reward, (N,) float32: "paper" = -2 + cos(payload->goal, payload displacement) - proximity term;
   "progress" = progress_scale * (decrease of the payload-goal distance, metres) - proximity term;
-  "push" = progress_scale * ((1 - push_weight) * that decrease + push_weight * the distance robot i's
-  wheels drove it towards the goal this tick) - proximity term: a per-robot credit for its own part.
+  "push" = progress_scale * ((1 - push_weight) * that decrease + push_weight * the distance robot
+  i's wheels drove it towards the goal this tick) - proximity term: credit for its own part.
 terminated: the payload centre is inside the goal disc. truncated: the time limit, not terminated.
 State: `EnvState`. Step info: `StepInfo` (final observation before auto-reset, GSP label, ...).
 """
@@ -24,7 +24,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from flax import struct
-
 from jaxswarm.envs import dynamics, layouts, sensors
 from jaxswarm.envs import geometry as geo
 
@@ -227,7 +226,9 @@ class CollectiveTransport:
         )
         value = sensors.reading(distance, params.proximity_range, params.proximity_model)
         facing = sensors.payload_facing(
-            state.robot_pos, state.robot_heading, state.payload_pos,
+            state.robot_pos,
+            state.robot_heading,
+            state.payload_pos,
             params.payload_facing_half_angle,
         )
         # A failed robot has let go: nothing is "payload-facing" for it, but it senses nothing.
@@ -306,7 +307,7 @@ class CollectiveTransport:
         return obs, next_state, reward, terminated, truncated, info
 
     def _move(self, state, action, params):
-        """Applies the wheel changes and moves the aggregate: -> (state, heading change, attached)."""
+        """Applies the wheel changes, moves the aggregate: -> (state, heading change, attached)."""
         attached = self.attached(state)
         action = jnp.where(jnp.isfinite(action), action, 0.0)
         action = jnp.clip(action, -params.max_wheel_delta, params.max_wheel_delta)
@@ -384,7 +385,8 @@ class CollectiveTransport:
         if params.reward == "paper":
             moved = geo.safe_norm(displacement)
             cosine = jnp.sum(to_goal * displacement) / (
-                jnp.maximum(moved, params.min_displacement) * jnp.maximum(geo.safe_norm(to_goal), 1e-6)
+                jnp.maximum(moved, params.min_displacement)
+                * jnp.maximum(geo.safe_norm(to_goal), 1e-6)
             )
             direction_term = jnp.where(moved >= params.min_displacement, cosine, 0.0)
             return -2.0 + direction_term - proximity

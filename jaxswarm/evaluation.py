@@ -15,9 +15,38 @@ from flax import struct
 from jaxswarm.envs import CollectiveTransport, EnvParams, TeamView
 
 # Two-sided 95% Student-t quantiles for 1..30 degrees of freedom (then the normal's 1.96 is close).
-_T975 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179,
-         2.160, 2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064,
-         2.060, 2.056, 2.052, 2.048, 2.045, 2.042)
+_T975 = (
+    12.706,
+    4.303,
+    3.182,
+    2.776,
+    2.571,
+    2.447,
+    2.365,
+    2.306,
+    2.262,
+    2.228,
+    2.201,
+    2.179,
+    2.160,
+    2.145,
+    2.131,
+    2.120,
+    2.110,
+    2.101,
+    2.093,
+    2.086,
+    2.080,
+    2.074,
+    2.069,
+    2.064,
+    2.060,
+    2.056,
+    2.052,
+    2.048,
+    2.045,
+    2.042,
+)
 TEST_SEED = 20230622
 TEST_STREAM = 0x7E57
 NUM_TEST_EPISODES = 100
@@ -28,7 +57,9 @@ Policy = Callable[[jax.Array, TeamView], jax.Array]
 
 def test_keys(num_episodes: int = NUM_TEST_EPISODES) -> jax.Array:
     """The fixed reset keys of the test layouts, (num_episodes,) typed keys."""
-    return jax.random.split(jax.random.fold_in(jax.random.key(TEST_SEED), TEST_STREAM), num_episodes)
+    return jax.random.split(
+        jax.random.fold_in(jax.random.key(TEST_SEED), TEST_STREAM), num_episodes
+    )
 
 
 @struct.dataclass
@@ -57,7 +88,9 @@ def run_episode(env: CollectiveTransport, params: EnvParams, policy: Policy, key
         length = length + (~finished).astype(jnp.int32)
         finished = finished | terminated | truncated
         return (obs, state, team, finished, success, length), (
-            state.payload_pos, state.payload_angle, state.robot_pos
+            state.payload_pos,
+            state.payload_angle,
+            state.robot_pos,
         )
 
     init = (obs, state, team, jnp.array(False), jnp.array(False), jnp.zeros((), jnp.int32))

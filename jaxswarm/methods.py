@@ -29,9 +29,10 @@ def _others(num_robots):
 def gk_features(team: TeamView) -> jax.Array:
     """(N, 4(N-1)) the others' world positions and wheel velocities, seen by each robot."""
     num_robots = team.robot_pos.shape[-2]
-    per_robot = jnp.concatenate(
-        [team.robot_pos / POSITION_SCALE, team.robot_vel / SPEED_SCALE], axis=-1
-    ) * team.attached[:, None]
+    per_robot = (
+        jnp.concatenate([team.robot_pos / POSITION_SCALE, team.robot_vel / SPEED_SCALE], axis=-1)
+        * team.attached[:, None]
+    )
     if num_robots == 1:
         return jnp.zeros((1, 0))
     return per_robot[_others(num_robots)].reshape(num_robots, -1)

@@ -46,8 +46,12 @@ def save_learning_curve(path, rows, title=None):
         ax[0].plot(ticks, [r["train_success"] for r in rows], label="training episodes")
     evals = [r for r in rows if "eval_success" in r]
     if evals:
-        ax[0].plot([r["tick"] for r in evals], [r["eval_success"] for r in evals], "o-",
-                   label="greedy, 100 test layouts")
+        ax[0].plot(
+            [r["tick"] for r in evals],
+            [r["eval_success"] for r in evals],
+            "o-",
+            label="greedy, 100 test layouts",
+        )
     ax[0].set_xlabel("tick")
     ax[0].set_ylabel("success rate")
     ax[0].set_ylim(-0.02, 1.02)

@@ -39,8 +39,13 @@ def build_parser():
     parser.add_argument("--seeds", type=int, default=1, help="seeds trained in one program")
     parser.add_argument("--seed", type=int, default=0, help="first seed")
     parser.add_argument("--preset", default="fast", help="fast (default) or paper")
-    parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
-                        help="any config field, e.g. td3.gamma=0.995 or env.max_wheel_delta=0.5")
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="FIELD=VALUE",
+        help="any config field, e.g. td3.gamma=0.995 or env.max_wheel_delta=0.5",
+    )
     parser.add_argument("--out", default=None, help="output folder (default runs/<timestamp>)")
     parser.add_argument("--resume", action="store_true", help="continue from --out's checkpoint")
     parser.add_argument("--eval-episodes", type=int, default=100)
@@ -127,11 +132,16 @@ def run_scripted(args, out):
     with open(os.path.join(out, "eval.json"), "w") as f:
         json.dump(report, f, indent=2)
     plots.save_trajectories(
-        os.path.join(out, "trajectories.png"), result, layouts, params,
+        os.path.join(out, "trajectories.png"),
+        result,
+        layouts,
+        params,
         title=f"scripted controller, obstacles {config.obstacles}: {rate:.0%} of test layouts",
     )
-    print(f"scripted controller: {rate:.0%} success on {args.eval_episodes} test layouts "
-          f"(obstacles {config.obstacles}); wrote {out}")
+    print(
+        f"scripted controller: {rate:.0%} success on {args.eval_episodes} test layouts "
+        f"(obstacles {config.obstacles}); wrote {out}"
+    )
 
 
 def run_training(args, out):
@@ -158,8 +168,12 @@ def run_training(args, out):
         config = make_config(args)
         num_seeds, first_seed = args.seeds, args.seed
         with open(config_path, "w") as f:
-            json.dump({"config": config.to_dict(), "seeds": num_seeds, "first_seed": first_seed},
-                      f, indent=2, default=str)
+            json.dump(
+                {"config": config.to_dict(), "seeds": num_seeds, "first_seed": first_seed},
+                f,
+                indent=2,
+                default=str,
+            )
 
     trainer = make_train(config)
     seeds = list(range(first_seed, first_seed + num_seeds))
@@ -178,17 +192,23 @@ def run_training(args, out):
             raise UsageError(f"--resume: {error}") from None
     done = int(np.asarray(carry.tick)[0])
     total = config.total_ticks
-    print(f"training {config.algo.upper()}-{config.method.upper()} on obstacles "
-          f"{config.obstacles}, {config.num_robots} robots, {config.num_envs} envs, "
-          f"{len(seeds)} seed(s), {total} ticks; writing {out}", flush=True)
+    print(
+        f"training {config.algo.upper()}-{config.method.upper()} on obstacles "
+        f"{config.obstacles}, {config.num_robots} robots, {config.num_envs} envs, "
+        f"{len(seeds)} seed(s), {total} ticks; writing {out}",
+        flush=True,
+    )
     start = time.time()
     start_done = done
     if not args.no_progress:
         sys.stderr.write("compiling the training program...\n")
     while done < total:
         ticks = min(chunk_ticks, total - done)
-        step_fn = run_chunk if ticks == chunk_ticks else jax.jit(
-            jax.vmap(lambda c, n=ticks: trainer.run_chunk(c, n)))
+        step_fn = (
+            run_chunk
+            if ticks == chunk_ticks
+            else jax.jit(jax.vmap(lambda c, n=ticks: trainer.run_chunk(c, n)))
+        )
         chunk_start = time.time()
         carry = step_fn(carry)
         stats = jax.device_get(carry.stats)
@@ -203,15 +223,18 @@ def run_training(args, out):
             "train_success": float(np.sum(stats.successes) / max(np.sum(episodes), 1)),
             "mean_reward": float(np.sum(stats.reward) / max(np.sum(stats.transitions), 1)),
             "loss": float(np.sum(stats.loss) / max(np.sum(stats.updates), 1)),
-            "gsp_mse": float(np.sum(stats.gsp_loss) / max(np.sum(stats.updates), 1)
-                             * config.updates_per_tick),
+            "gsp_mse": float(
+                np.sum(stats.gsp_loss) / max(np.sum(stats.updates), 1) * config.updates_per_tick
+            ),
             "gate_opening": float(np.asarray(carry.gate_opening)[0]),
         }
         with open(metrics_path, "a") as f:
             f.write(json.dumps(record) + "\n")
         checkpoint.save(ckpt_dir, done, carry)
-        recent = (f"train success {record['train_success']:.0%} "
-                  f"({int(np.sum(episodes))} ep)  reward {record['mean_reward']:.3f}")
+        recent = (
+            f"train success {record['train_success']:.0%} "
+            f"({int(np.sum(episodes))} ep)  reward {record['mean_reward']:.3f}"
+        )
         if not args.no_progress:
             _progress(done, start_done, total, start, recent)
     if not args.no_progress:
@@ -243,23 +266,31 @@ def run_training(args, out):
     with open(os.path.join(out, "eval.json"), "w") as f:
         json.dump(report, f, indent=2)
     rows = [json.loads(line) for line in open(metrics_path)]
-    plots.save_learning_curve(os.path.join(out, "learning_curve.png"), rows,
-                              title=f"{config.algo.upper()}-{config.method.upper()}")
+    plots.save_learning_curve(
+        os.path.join(out, "learning_curve.png"),
+        rows,
+        title=f"{config.algo.upper()}-{config.method.upper()}",
+    )
     params = config.env
     layouts = jax.vmap(lambda k: trainer.env.reset(k, params)[1].layout)(test_keys)
-    plots.save_trajectories(os.path.join(out, "trajectories.png"), results[0], layouts, params,
-                            title=f"{config.algo.upper()}-{config.method.upper()}, seed {seeds[0]}")
-    print(f"success on {args.eval_episodes} test layouts: {mean:.0%} "
-          f"(95% CI {low:.0%}-{high:.0%} over {len(seeds)} seed(s)); "
-          f"scripted controller {scripted_rate:.0%}; wrote {out}")
+    plots.save_trajectories(
+        os.path.join(out, "trajectories.png"),
+        results[0],
+        layouts,
+        params,
+        title=f"{config.algo.upper()}-{config.method.upper()}, seed {seeds[0]}",
+    )
+    print(
+        f"success on {args.eval_episodes} test layouts: {mean:.0%} "
+        f"(95% CI {low:.0%}-{high:.0%} over {len(seeds)} seed(s)); "
+        f"scripted controller {scripted_rate:.0%}; wrote {out}"
+    )
 
 
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    out = args.out or os.path.join(
-        "runs", datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
-    )
+    out = args.out or os.path.join("runs", datetime.datetime.now().strftime("%Y%m%d-%H%M%S"))
     try:
         if args.resume and not args.out:
             raise UsageError("--resume needs --out, the folder of the run to continue")
@@ -274,8 +305,11 @@ def main(argv=None) -> int:
         print(f"error: {error}", file=sys.stderr)
         return USAGE_ERROR
     except KeyboardInterrupt:
-        print(f"\ninterrupted; the last checkpoint is in {out}/checkpoints "
-              f"(continue with --out {out} --resume)", file=sys.stderr)
+        print(
+            f"\ninterrupted; the last checkpoint is in {out}/checkpoints "
+            f"(continue with --out {out} --resume)",
+            file=sys.stderr,
+        )
         return 130
     return 0
 

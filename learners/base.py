@@ -17,11 +17,13 @@ Metrics = dict[str, jax.Array]
 class LearnerState:
     """Everything a learner's functions evolve; a pytree, so it can be vmapped over seeds."""
 
-    params: chex.ArrayTree  # online network params (DQN: q net; DDPG: {"actor", "critic"})
+    # online params. DQN: the Q net. DDPG/TD3: {"actor", "critic"}, every critic leaf with a
+    # leading (num_critics,) axis (1 for DDPG, 2 for TD3).
+    params: chex.ArrayTree
     target_params: chex.ArrayTree  # same structure as params
     opt_state: chex.ArrayTree  # optax state(s), same top-level keys as params
     step: jax.Array  # () int32, learning iterations (updates) done so far
-    noise: jax.Array  # (num_actors, A) float32 OU state; (num_actors, 0) when unused
+    noise: jax.Array  # (num_actors, A) float32 OU state (zeros if Gaussian); (num_actors, 0) DQN
 
 
 class Learner(NamedTuple):

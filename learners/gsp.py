@@ -18,6 +18,7 @@ a past actor, and keeps ``add`` free of a key.
 """
 
 import dataclasses
+import math
 from collections.abc import Callable
 from typing import NamedTuple
 
@@ -52,8 +53,9 @@ class GSPConfig:
         discount: must be 0.0: the label at time t does not depend on later predictions, so the
             return is the one-step reward.
         reward_angle_scale: c in ``r = -1 + cos(c * (label - pred))``. With labels and
-            predictions in [-1, 1], c = 1 (default) keeps r monotone in |label - pred|; c = pi/2
-            maps the largest error 2 to r = -2.
+            predictions in [-1, 1] the error is at most 2, so c in (0, pi/2] keeps r monotone in
+            |label - pred|; c = 1 (default) is the formula as written, c = pi/2 maps the largest
+            error 2 to r = -2.
     """
 
     mode: str = "ddpg"
@@ -79,7 +81,8 @@ class GSPConfig:
         check_range("batch_size", self.batch_size, 1, _INF, high_open=True)
         check_range("noise_std", self.noise_std, 0.0, _INF, high_open=True)
         check_range("discount", self.discount, 0.0, 0.0)
-        check_range("reward_angle_scale", self.reward_angle_scale, 0.0, 3.14159, low_open=True)
+        # c * |label - pred| <= 2c must stay within [0, pi] for r to fall monotonically with error.
+        check_range("reward_angle_scale", self.reward_angle_scale, 0.0, math.pi / 2, low_open=True)
 
 
 @struct.dataclass

@@ -38,7 +38,8 @@ def test_grad_of_payload_motion_through_move(free_space):
 
     def objective(action):
         next_state = env._move(state, action, params)[0]
-        return jnp.sum(next_state.payload_pos - state.payload_pos), next_state.payload_angle
+        moved = jnp.sum(next_state.payload_pos - state.payload_pos)
+        return jnp.stack([moved, next_state.payload_angle])
 
     action = jnp.full((NUM_ROBOTS, 2), 0.05)  # inside the clip range, so the clip passes gradients
     # One compiled function: both values and both gradients.
@@ -63,13 +64,18 @@ def test_grad_of_payload_motion_through_move(free_space):
     reason="env bug: envs/sensors.py ray_distances.to_discs takes jnp.sqrt(jnp.maximum(disc, 0)),"
     " whose gradient is 0 * inf = NaN for every ray that misses a disc",
 )
-def test_grad_of_reward_through_step(free_space):
+def test_grad_of_readings_is_finite(free_space):
+    """The proximity readings (hence the observation and the reward) are differentiable too."""
     env, params, state = free_space
+    # A cylinder 1 m from the aggregate, so that some rays read it.
+    state = state.replace(
+        layout=state.layout.replace(cylinders=jnp.array([[2.2, 0.0], [5.0, -3.0]]))
+    )
 
-    def objective(action):
-        _, _, reward, _, _, info = env.step(jax.random.key(0), state, action, params)
-        return jnp.sum(reward) + jnp.sum(info.payload_pos)
+    def objective(robot_pos):
+        return jnp.sum(env.readings(state.replace(robot_pos=robot_pos), params))
 
-    grad = np.asarray(jax.jit(jax.grad(objective))(jnp.full((NUM_ROBOTS, 2), 0.05)))
+    assert float(objective(state.robot_pos)) > 0.0
+    grad = np.asarray(jax.jit(jax.grad(objective))(state.robot_pos))
     assert np.all(np.isfinite(grad)), grad
     assert np.any(grad != 0.0)

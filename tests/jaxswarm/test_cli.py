@@ -46,20 +46,49 @@ def test_unreadable_checkpoint_exits_2(tmp_path, capsys):
 def test_process_exit_code_is_2_without_traceback(tmp_path):
     proc = subprocess.run(
         [sys.executable, "-m", "jaxswarm.run", "--algo", "nope", "--out", str(tmp_path / "r")],
-        capture_output=True, text=True, timeout=120,
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
 
 
 def test_tiny_run_writes_its_outputs_and_resumes(tmp_path):
     out = str(tmp_path / "run")
-    argv = ["--algo", "ddqn", "--method", "ic", "--steps", "40", "--envs", "2",
-            "--set", "chunk_ticks=20", "--set", "env.max_steps=30", "--set", "learning_starts=5",
-            "--set", "ddqn.batch_size=8", "--set", "ddqn.buffer_size=1000",
-            "--eval-episodes", "2", "--no-progress", "--out", out]
+    argv = [
+        "--algo",
+        "ddqn",
+        "--method",
+        "ic",
+        "--steps",
+        "40",
+        "--envs",
+        "2",
+        "--set",
+        "chunk_ticks=20",
+        "--set",
+        "env.max_steps=30",
+        "--set",
+        "learning_starts=5",
+        "--set",
+        "ddqn.batch_size=8",
+        "--set",
+        "ddqn.buffer_size=1000",
+        "--eval-episodes",
+        "2",
+        "--no-progress",
+        "--out",
+        out,
+    ]
     assert main(argv) == 0
-    for name in ["config.json", "metrics.jsonl", "eval.json", "learning_curve.png",
-                 "trajectories.png", "checkpoints"]:
+    for name in [
+        "config.json",
+        "metrics.jsonl",
+        "eval.json",
+        "learning_curve.png",
+        "trajectories.png",
+        "checkpoints",
+    ]:
         assert os.path.exists(os.path.join(out, name)), name
     report = json.load(open(os.path.join(out, "eval.json")))
     assert 0.0 <= report["success_rate"] <= 1.0 and report["episodes"] == 2

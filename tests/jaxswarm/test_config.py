@@ -31,7 +31,8 @@ def test_bad_fields_name_themselves(fields, message):
 
 
 def test_override_converts_strings_to_the_field_type():
-    config = override(TrainConfig(), {"num_envs": "8", "td3.hidden": "[32, 32]",
-                                      "env.failures": "true"})
+    config = override(
+        TrainConfig(), {"num_envs": "8", "td3.hidden": "[32, 32]", "env.failures": "true"}
+    )
     assert config.num_envs == 8 and config.td3.hidden == (32, 32) and config.env.failures is True
     assert fast_config().env.reward != "paper"  # the fast preset departs from the paper

@@ -1,4 +1,4 @@
-"""The training loop: every algorithm and method runs, seeds differ, keys repeat, resume is exact."""
+"""The training loop: every algorithm and method runs, seeds differ, keys repeat, resume exact."""
 
 import chex
 import jax
@@ -30,12 +30,26 @@ def tiny(algo, method, **extra):
 
 
 def leaves_equal(a, b):
-    a = jax.tree.leaves(jax.tree.map(lambda x: np.asarray(jax.random.key_data(x))
-                                     if jnp.issubdtype(x.dtype, jax.dtypes.prng_key)
-                                     else np.asarray(x), a))
-    b = jax.tree.leaves(jax.tree.map(lambda x: np.asarray(jax.random.key_data(x))
-                                     if jnp.issubdtype(x.dtype, jax.dtypes.prng_key)
-                                     else np.asarray(x), b))
+    a = jax.tree.leaves(
+        jax.tree.map(
+            lambda x: (
+                np.asarray(jax.random.key_data(x))
+                if jnp.issubdtype(x.dtype, jax.dtypes.prng_key)
+                else np.asarray(x)
+            ),
+            a,
+        )
+    )
+    b = jax.tree.leaves(
+        jax.tree.map(
+            lambda x: (
+                np.asarray(jax.random.key_data(x))
+                if jnp.issubdtype(x.dtype, jax.dtypes.prng_key)
+                else np.asarray(x)
+            ),
+            b,
+        )
+    )
     return all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
 
 
@@ -57,8 +71,9 @@ def test_end_to_end_two_seeds(algo, method):
     # different seeds: different network inits and different layouts
     first = jax.tree.leaves(carry.learner.params)[0]
     assert not np.array_equal(np.asarray(first[0]), np.asarray(first[1]))
-    assert not np.array_equal(np.asarray(carry.env_state.payload_pos[0]),
-                              np.asarray(carry.env_state.payload_pos[1]))
+    assert not np.array_equal(
+        np.asarray(carry.env_state.payload_pos[0]), np.asarray(carry.env_state.payload_pos[1])
+    )
 
 
 def test_same_key_is_bit_identical_and_compiles_once():
@@ -84,9 +99,17 @@ def test_resume_from_checkpoint_equals_uninterrupted(tmp_path):
 
 
 def test_failed_robots_store_no_transitions():
-    config = tiny("td3", "gk", **{"num_robots": 8, "env.failures": True,
-                                  "env.failure_probability": 1.0, "env.failure_max_tick": 0,
-                                  "env.max_steps": 1000})
+    config = tiny(
+        "td3",
+        "gk",
+        **{
+            "num_robots": 8,
+            "env.failures": True,
+            "env.failure_probability": 1.0,
+            "env.failure_max_tick": 0,
+            "env.max_steps": 1000,
+        },
+    )
     trainer = make_train(config)
     carry = jax.jit(lambda k: trainer.run_chunk(trainer.init(k), 30))(jax.random.key(0))
     # floor(0.75 * 8) = 6 robots fail at tick 0 in every env: 2 of 8 store, 30 ticks, 2 envs

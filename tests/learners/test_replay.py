@@ -89,3 +89,18 @@ def test_add_and_sample_trace_once():
         out = sample(jax.random.key(i), state, 4)
     assert isinstance(out, Transition)
     assert int(state.size) == 15  # 3 + 2 + 3 + 2 + 3 + 2
+
+
+def test_add_and_sample_vmap_over_seeds():
+    def fill_and_sample(key, values):
+        state = replay_init(make_transition(3, 2), 4)
+        state = replay_add(state, _batch(values), values > 2)
+        return state, replay_sample(key, state, 6)
+
+    values = jnp.array([[1.0, 3.0, 4.0], [5.0, 1.0, 2.0]])
+    state, sample = jax.vmap(fill_and_sample)(jax.random.split(jax.random.key(0), 2), values)
+    np.testing.assert_array_equal(state.size, [2, 1])
+    np.testing.assert_array_equal(state.data.reward[:, :2], [[3, 4], [5, 0]])
+    assert sample.obs.shape == (2, 6, 3)
+    np.testing.assert_array_equal(sample.reward[1], 5.0)  # seed 1 holds only id 5
+    assert set(np.asarray(sample.reward[0]).tolist()) <= {3.0, 4.0}
