@@ -144,6 +144,13 @@ def run_scripted(args, out):
     )
 
 
+def seed_slice(carry, i):
+    """Seed i of a carry vmapped over seeds."""
+    import jax
+
+    return jax.tree.map(lambda x: x[i], carry)
+
+
 def run_training(args, out):
     import jax
     import numpy as np
@@ -182,6 +189,8 @@ def run_training(args, out):
     chunk_ticks = min(config.chunk_ticks, max(config.total_ticks, 1))
     run_chunk = jax.jit(jax.vmap(lambda c: trainer.run_chunk(c, chunk_ticks)), donate_argnums=0)
 
+    test_keys = evaluation.test_keys(args.eval_episodes)
+    evaluate = jax.jit(lambda c: evaluate_carry(trainer, c, test_keys))
     carry = init(keys)
     ckpt_dir = os.path.join(out, "checkpoints")
     metrics_path = os.path.join(out, "metrics.jsonl")
@@ -228,6 +237,15 @@ def run_training(args, out):
             ),
             "gate_opening": float(np.asarray(carry.gate_opening)[0]),
         }
+        chunks_done = done // chunk_ticks
+        if config.eval_every and (chunks_done % config.eval_every == 0 or done >= total):
+            # Greedy success of every seed on the test layouts, for success-against-time curves.
+            rates = [
+                float(np.mean(jax.device_get(evaluate(seed_slice(carry, i)).success)))
+                for i in range(len(seeds))
+            ]
+            record["eval_success"] = float(np.mean(rates))
+            record["eval_per_seed"] = rates
         with open(metrics_path, "a") as f:
             f.write(json.dumps(record) + "\n")
         checkpoint.save(ckpt_dir, done, carry)
@@ -241,12 +259,9 @@ def run_training(args, out):
         sys.stderr.write("\n")
 
     # Greedy evaluation of every seed on the same test layouts.
-    test_keys = evaluation.test_keys(args.eval_episodes)
-    evaluate = jax.jit(lambda c: evaluate_carry(trainer, c, test_keys))
     per_seed, results = [], []
     for i in range(len(seeds)):
-        seed_carry = jax.tree.map(lambda x, i=i: x[i], carry)
-        result = jax.device_get(evaluate(seed_carry))
+        result = jax.device_get(evaluate(seed_slice(carry, i)))
         per_seed.append(float(np.mean(result.success)))
         results.append(result)
     mean, low, high = evaluation.success_interval(per_seed)

@@ -25,14 +25,14 @@ def test_terminates_when_payload_enters_goal(free):
     _, state = reset(jax.random.key(0), params)
     goal = np.asarray(params.goal)
     start = goal - np.array([params.goal_radius + 0.05, 0.0])  # 5 cm outside the goal disc
-    angle = state.payload_angle
+    ring = float(state.payload_angle) + 2 * np.pi * np.arange(NUM_ROBOTS) / NUM_ROBOTS
     state = state.replace(
-        payload_pos=jnp.asarray(start, jnp.float32),
-        robot_pos=jnp.asarray(start, jnp.float32) + 0.6 * geo.unit(angle + env.ring_angle),
-        robot_heading=jnp.zeros(NUM_ROBOTS),  # facing the goal (+x)
-        wheel_speed=jnp.full((NUM_ROBOTS, 2), params.max_wheel_speed),
+        payload_pos=np.float32(start),
+        robot_pos=np.float32(start + 0.6 * np.stack([np.cos(ring), np.sin(ring)], -1)),
+        robot_heading=np.zeros(NUM_ROBOTS, np.float32),  # facing the goal (+x)
+        wheel_speed=np.full((NUM_ROBOTS, 2), params.max_wheel_speed, np.float32),
     )
-    action = jnp.zeros((NUM_ROBOTS, 2))
+    action = np.zeros((NUM_ROBOTS, 2), np.float32)
     # Full speed is 0.1 m/s, 1 cm a tick: 5 cm take 5 or 6 ticks (the disc is open).
     for tick in range(1, 20):
         key = jax.random.key(100 + tick)
