@@ -62,7 +62,8 @@ def ray_distances(robot_pos, robot_heading, layout, has_gate=True):
         b = s + r
         c = (qx * qx + qy * qy)[:, None, :] + 2 * r * s + (r * r - radius * radius)
         disc = b * b - c
-        t = -b - jnp.sqrt(jnp.maximum(disc, 0.0))
+        # The where keeps the gradient finite on a miss (sqrt' is infinite at 0).
+        t = -b - jnp.sqrt(jnp.where(disc > 0.0, disc, 1.0))
         hit = jnp.where(c <= 0.0, 0.0, jnp.where((disc > 0.0) & (t >= 0.0), t, geo.FAR))
         if exclude_self:
             hit = jnp.where(jnp.eye(centres.shape[0], dtype=bool)[:, None, :], geo.FAR, hit)

@@ -375,6 +375,7 @@ class CollectiveTransport:
         return dynamics.max_penetration(bodies, radius, active, self._obstacles(state, attached))
 
     def _reward(self, state, next_state, readings, params):
+        _check_choice("proximity_reduction", params.proximity_reduction, PROXIMITY_REDUCTIONS)
         if params.proximity_reduction == "mean":
             proximity = jnp.mean(readings, axis=-1)
         else:
@@ -393,6 +394,8 @@ class CollectiveTransport:
         progress = geo.safe_norm(to_goal) - geo.safe_norm(goal - next_state.payload_pos)
         if params.reward == "progress":
             return params.progress_scale * progress - proximity
+        if params.reward != "push":
+            raise ValueError(f"reward={params.reward!r} is not allowed; choose one of {REWARDS}")
         # Each robot's wheel-commanded travel this tick along the payload's direction to the goal.
         forward = jnp.mean(next_state.wheel_speed, axis=-1) / 100.0 * params.dt
         goal_direction = to_goal / jnp.maximum(geo.safe_norm(to_goal), 1e-6)

@@ -59,11 +59,6 @@ def test_grad_of_payload_motion_through_move(free_space):
     np.testing.assert_allclose(np.sum(grad * direction), numeric, rtol=1e-3)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="env bug: envs/sensors.py ray_distances.to_discs takes jnp.sqrt(jnp.maximum(disc, 0)),"
-    " whose gradient is 0 * inf = NaN for every ray that misses a disc",
-)
 def test_grad_of_readings_is_finite(free_space):
     """The proximity readings (hence the observation and the reward) are differentiable too."""
     env, params, state = free_space

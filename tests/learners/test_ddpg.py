@@ -122,7 +122,7 @@ def test_probe_reward_equals_action_saturates_at_bound(algo):
     # r = action[0]: the best action has action[0] = +bound
     batch = _one_step_batch(jax.random.key(0), lambda o, a: a[:, 0])
     learner = make_ddpg(CONFIGS[algo], obs_dim=3, action_dim=2, action_bound=BOUND)
-    state, _ = _fit(learner, batch, 1500)
+    state, _ = _fit(learner, batch, 700)
     a = learner.policy(state, batch.obs)
     assert np.all(np.asarray(a[:, 0]) > 0.9 * BOUND), np.asarray(a[:, 0]).min()
 

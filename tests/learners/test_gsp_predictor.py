@@ -83,11 +83,11 @@ def _train_and_eval(mode, num_updates):
 
 
 def test_mse_mode_learns_mapping():
-    mse, baseline = _train_and_eval("mse", 1000)
+    mse, baseline = _train_and_eval("mse", 500)
     assert float(mse) < 0.01, (float(mse), float(baseline))
 
 
 def test_ddpg_mode_clearly_beats_predicting_zero():
-    mse, baseline = _train_and_eval("ddpg", 1000)
+    mse, baseline = _train_and_eval("ddpg", 500)
     # baseline is the error of predicting 0 (~0.36); ask for 5x better
     assert float(mse) < 0.2 * float(baseline), (float(mse), float(baseline))
