@@ -9,7 +9,7 @@ Observation of robot i, (31,) float32, in robot i's frame (x along its heading):
 Action, (N, 2) float32: the change of (left, right) wheel speed this tick, cm/s, clipped to
   [-max_wheel_delta, max_wheel_delta]. Non-finite entries count as 0 (no change), so a NaN from a
   policy never reaches the state. `discrete_to_wheel_delta` maps the 9 discrete actions to it.
-Reward, (N,) float32: "paper" = -2 + cos(payload->goal, payload displacement) - proximity term;
+Reward, (N,) float32, plus goal_bonus on arrival: "paper" = -2 + cos(payload->goal, payload displacement) - proximity term;
   "progress" = progress_scale * (decrease of the payload-goal distance, metres) - proximity term;
   "push" = progress_scale * ((1 - push_weight) * that decrease + push_weight * the distance robot
   i's wheels drove it towards the goal this tick) - proximity term: credit for its own part.
@@ -57,6 +57,7 @@ class EnvParams:
     failure_max_tick: int = 2250
     progress_scale: float = 100.0  # reward per metre of progress ("progress", "push" rewards)
     push_weight: float = 0.5  # share of the robot's own push in the "push" reward
+    goal_bonus: float = 0.0  # reward to every robot on the tick the payload reaches the goal
     min_displacement: float = 1e-4  # metres; below it the cosine term is 0
     reward: str = struct.field(pytree_node=False, default="paper")
     proximity_model: str = struct.field(pytree_node=False, default="argos")
@@ -291,9 +292,11 @@ class CollectiveTransport:
         """One tick without auto-reset (evaluation uses it); same returns as `step`."""
         next_state, heading_change, attached = self._move(state, action, params)
         obs, readings = self._observe(next_state, params)
-        reward = self._reward(state, next_state, readings, params)
         goal = jnp.asarray(params.goal, jnp.float32)
         terminated = jnp.linalg.norm(next_state.payload_pos - goal) < params.goal_radius
+        # With a reward that is positive while moving, arriving ends the income: the bonus makes
+        # arriving worth more than circling (0 in the paper, whose reward is negative every tick).
+        reward = self._reward(state, next_state, readings, params) + params.goal_bonus * terminated
         truncated = (next_state.time >= params.max_steps) & ~terminated
         team = self.team_view(next_state, params, readings)
         info = StepInfo(

@@ -126,7 +126,7 @@ def fast_config(**fields) -> TrainConfig:
         total_ticks=60_000,
         learning_starts=500,
         reward_scale=1.0,
-        env=EnvParams(reward="push", max_wheel_delta=1.0, progress_scale=100.0),
+        env=EnvParams(reward="push", max_wheel_delta=1.0, progress_scale=100.0, goal_bonus=100.0),
         td3=td3_config(
             gamma=0.99,
             batch_size=256,

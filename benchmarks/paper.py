@@ -1,0 +1,315 @@
+"""The paper's experiments as a resumable grid, and docs/RESULTS.md generated from its results.
+
+    python -m benchmarks.paper --list                  # the cells and the estimated cost
+    python -m benchmarks.paper [PART ...]              # run parts: table1 gk table2 beyond
+    python -m benchmarks.paper --report                # regenerate docs/RESULTS.md only
+
+Each cell trains `--seeds` seeds together (one vmapped program) with the fast preset, evaluates
+every seed on the same 100 test layouts, and writes benchmarks/results/paper/<cell>.json
+(config, seeds, per-seed success, interval, training time, versions) atomically: a cell whose JSON
+exists is skipped; a cell interrupted half-way resumes from its run folder's last checkpoint.
+"""
+
+import argparse
+import json
+import os
+import time
+
+from benchmarks.common import environment_record
+
+ROOT = os.path.join("benchmarks", "results", "paper")
+RESULTS_MD = os.path.join("docs", "RESULTS.md")
+
+# SPEC section 6.
+PAPER_TABLE1 = {
+    ("2", "dqn", "ic"): 73,
+    ("2", "dqn", "gsp"): 86,
+    ("2", "ddqn", "ic"): 90,
+    ("2", "ddqn", "gsp"): 94,
+    ("2", "ddpg", "ic"): 91,
+    ("2", "ddpg", "gsp"): 94,
+    ("2", "td3", "ic"): 91,
+    ("2", "td3", "gsp"): 97,
+    ("4", "dqn", "ic"): 56,
+    ("4", "dqn", "gsp"): 84,
+    ("4", "ddqn", "ic"): 81,
+    ("4", "ddqn", "gsp"): 82,
+    ("4", "ddpg", "ic"): 86,
+    ("4", "ddpg", "gsp"): 87,
+    ("4", "td3", "ic"): 82,
+    ("4", "td3", "gsp"): 85,
+    ("gate", "dqn", "ic"): 72,
+    ("gate", "dqn", "gsp"): 73,
+    ("gate", "ddqn", "ic"): 74,
+    ("gate", "ddqn", "gsp"): 80,
+    ("gate", "ddpg", "ic"): 77,
+    ("gate", "ddpg", "gsp"): 80,
+    ("gate", "td3", "ic"): 76,
+    ("gate", "td3", "gsp"): 84,
+}
+PAPER_TABLE2 = {
+    ("2", "ic"): 83,
+    ("2", "gk"): 89,
+    ("2", "gsp"): 95,
+    ("4", "ic"): 67,
+    ("4", "gk"): 79,
+    ("4", "gsp"): 81,
+}
+ALGOS = ("dqn", "ddqn", "ddpg", "td3")
+OBSTACLE_SETS = ("2", "4", "gate")
+# Seconds per training tick of one 32-environment seed on the 2-core CI machine, measured with
+# the fast preset (TD3-GSP: 60k ticks in ~600 s uncontended); DQN-sized updates are cheaper.
+SECONDS_PER_TICK = {"dqn": 0.004, "ddqn": 0.004, "ddpg": 0.008, "td3": 0.008}
+# vmapped seeds share the program but not the arithmetic: cost grows almost linearly.
+SEED_COST = 0.85
+
+
+def cell(part, algo, method, obstacles, robots=4, failures=False, extra=None):
+    name = f"{part}-{algo}-{method}-{obstacles}-n{robots}" + ("-fail" if failures else "")
+    if extra:
+        name += "-" + "-".join(f"{k.split('.')[-1]}{v}" for k, v in sorted(extra.items()))
+    return {
+        "name": name,
+        "part": part,
+        "algo": algo,
+        "method": method,
+        "obstacles": obstacles,
+        "robots": robots,
+        "failures": failures,
+        "extra": extra or {},
+    }
+
+
+def grid():
+    cells = []
+    for obstacles in OBSTACLE_SETS:
+        for algo in ALGOS:
+            for method in ("ic", "gsp"):
+                cells.append(cell("table1", algo, method, obstacles))
+        cells.append(cell("gk", "td3", "gk", obstacles))
+    for obstacles in ("2", "4"):
+        for method in ("ic", "gk", "gsp"):
+            cells.append(cell("table2", "td3", method, obstacles, robots=8, failures=True))
+    cells.append(cell("beyond", "td3", "gsp", "2", extra={"gsp.mode": "mse"}))
+    return cells
+
+
+def estimate_seconds(c, ticks, seeds):
+    per_seed = SECONDS_PER_TICK[c["algo"]] * ticks * (2.0 if c["robots"] == 8 else 1.0)
+    return per_seed * (1 + SEED_COST * (seeds - 1)) + 60.0  # + compile and evaluation
+
+
+def cell_path(c, root=ROOT):
+    return os.path.join(root, c["name"] + ".json")
+
+
+def is_done(c, root=ROOT):
+    """A cell is done when its JSON parses and holds per-seed results; anything else is redone."""
+    try:
+        with open(cell_path(c, root)) as f:
+            record = json.load(f)
+        return bool(record.get("per_seed")) and "success_rate" in record
+    except (OSError, ValueError):
+        return False
+
+
+def write_atomically(path, record):
+    tmp = path + ".tmp"
+    with open(tmp, "w") as f:
+        json.dump(record, f, indent=2, default=str)
+    os.replace(tmp, path)
+
+
+def run_cell(c, ticks, seeds, root=ROOT, runner=None):
+    """Trains and evaluates one cell, then writes its JSON. `runner` is jaxswarm.run.main."""
+    if runner is None:
+        from jaxswarm.run import main as runner
+    out = os.path.join(root, c["name"])
+    if os.path.isfile(os.path.join(out, "config.json")) and os.path.isdir(
+        os.path.join(out, "checkpoints")
+    ):
+        argv = ["--out", out, "--resume", "--no-progress"]
+    else:
+        argv = [
+            "--algo",
+            c["algo"],
+            "--method",
+            c["method"],
+            "--obstacles",
+            c["obstacles"],
+            "--robots",
+            str(c["robots"]),
+            "--steps",
+            str(ticks),
+            "--seeds",
+            str(seeds),
+            "--out",
+            out,
+            "--no-progress",
+        ]
+        if c["failures"]:
+            argv.append("--failures")
+        for key, value in c["extra"].items():
+            argv += ["--set", f"{key}={value}"]
+    start = time.time()
+    code = runner(argv)
+    if code != 0:
+        raise RuntimeError(f"cell {c['name']} failed (exit code {code}); its folder is {out}")
+    report = json.load(open(os.path.join(out, "eval.json")))
+    config = json.load(open(os.path.join(out, "config.json")))
+    record = {
+        **c,
+        "success_rate": report["success_rate"],
+        "ci95": report["ci95"],
+        "per_seed": report["per_seed"],
+        "episodes": report["episodes"],
+        "scripted_success_rate": report.get("scripted_success_rate"),
+        "train_wall_s": report.get("train_wall_s", time.time() - start),
+        "command": "python -m jaxswarm.run " + " ".join(argv),
+        "config": config,
+        **environment_record(),
+    }
+    write_atomically(cell_path(c, root), record)
+    return record
+
+
+# ------------------------------------------------------------------------------------------
+# the results document
+
+
+def load_results(root=ROOT):
+    results = {}
+    if not os.path.isdir(root):
+        return results
+    for name in sorted(os.listdir(root)):
+        if name.endswith(".json"):
+            try:
+                record = json.load(open(os.path.join(root, name)))
+            except ValueError:
+                continue
+            results[record["name"]] = record
+    return results
+
+
+def _fmt(record):
+    if record is None:
+        return "not run"
+    low, high = record["ci95"]
+    return f"{100 * record['success_rate']:.0f} [{100 * low:.0f}, {100 * high:.0f}]"
+
+
+def render_results(results) -> str:
+    """docs/RESULTS.md from the cell records (never typed by hand)."""
+    lines = [
+        "# Results: the paper's experiments, regenerated",
+        "",
+        "Generated by `python -m benchmarks.paper --report` from `benchmarks/results/paper/*.json`;",
+        "do not edit by hand. Each cell: mean success (%) on the 100 fixed test layouts over its",
+        "training seeds, with the 95% Student-t interval over seeds in brackets; the paper's number",
+        "after the slash. Our physics is quasi-static, not ARGoS's dynamics, and the fast preset",
+        "departs from the paper where docs/FIDELITY.md says, so equal numbers are not expected;",
+        "the comparisons between methods are the point.",
+        "",
+        "## Table I: success with obstacles, 4 robots",
+        "",
+        "| obstacles | "
+        + " | ".join(f"{a.upper()}-{m.upper()}" for a in ALGOS for m in ("ic", "gsp"))
+        + " |",
+        "|---|" + "---|" * 8,
+    ]
+    for obstacles in OBSTACLE_SETS:
+        row = [obstacles]
+        for algo in ALGOS:
+            for method in ("ic", "gsp"):
+                record = results.get(cell("table1", algo, method, obstacles)["name"])
+                row.append(f"{_fmt(record)} / {PAPER_TABLE1[(obstacles, algo, method)]}")
+        lines.append("| " + " | ".join(row) + " |")
+    lines += [
+        "",
+        "## GK against IC and GSP, TD3, 4 robots",
+        "",
+        "| obstacles | TD3-IC | TD3-GK | TD3-GSP |",
+        "|---|---|---|---|",
+    ]
+    for obstacles in OBSTACLE_SETS:
+        ic = results.get(cell("table1", "td3", "ic", obstacles)["name"])
+        gk = results.get(cell("gk", "td3", "gk", obstacles)["name"])
+        gsp = results.get(cell("table1", "td3", "gsp", obstacles)["name"])
+        lines.append(f"| {obstacles} | {_fmt(ic)} | {_fmt(gk)} | {_fmt(gsp)} |")
+    lines += [
+        "",
+        "## Table II: TD3 with failures, 8 robots",
+        "",
+        "| obstacles | TD3-IC | TD3-GK | TD3-GSP |",
+        "|---|---|---|---|",
+    ]
+    for obstacles in ("2", "4"):
+        row = [obstacles]
+        for method in ("ic", "gk", "gsp"):
+            record = results.get(cell("table2", "td3", method, obstacles, 8, True)["name"])
+            row.append(f"{_fmt(record)} / {PAPER_TABLE2[(obstacles, method)]}")
+        lines.append("| " + " | ".join(row) + " |")
+    lines += ["", "## Claims, from our numbers", ""]
+    verdicts = []
+    for obstacles in OBSTACLE_SETS:
+        for algo in ALGOS:
+            ic = results.get(cell("table1", algo, "ic", obstacles)["name"])
+            gsp = results.get(cell("table1", algo, "gsp", obstacles)["name"])
+            if ic and gsp:
+                better = gsp["ci95"][0] > ic["ci95"][1]
+                worse = gsp["ci95"][1] < ic["ci95"][0]
+                word = "beats" if better else ("loses to" if worse else "is not separable from")
+                verdicts.append(
+                    f"- {algo.upper()}, obstacles {obstacles}: GSP {word} IC "
+                    f"({_fmt(gsp)} vs {_fmt(ic)})."
+                )
+    lines += verdicts or ["- No pair of IC and GSP cells has been run yet."]
+    lines += [
+        "",
+        "## Cells: time and command",
+        "",
+        "| cell | seeds | training wall time (s) | command |",
+        "|---|---|---|---|",
+    ]
+    for name, record in sorted(results.items()):
+        lines.append(
+            f"| {name} | {len(record['per_seed'])} | {record['train_wall_s']:.0f} | "
+            f"`{record['command']}` |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("parts", nargs="*", default=["table1", "gk", "table2", "beyond"])
+    parser.add_argument("--ticks", type=int, default=36_000, help="training ticks per cell")
+    parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--list", action="store_true", help="list cells and the estimate")
+    parser.add_argument("--report", action="store_true", help="only regenerate docs/RESULTS.md")
+    parser.add_argument("--root", default=ROOT)
+    args = parser.parse_args(argv)
+    os.makedirs(args.root, exist_ok=True)
+    if not args.report:
+        todo = [c for c in grid() if c["part"] in args.parts and not is_done(c, args.root)]
+        total = sum(estimate_seconds(c, args.ticks, args.seeds) for c in todo)
+        print(
+            f"{len(todo)} cells to run, estimated {total / 3600:.1f} h on the 2-core machine "
+            f"({args.ticks} ticks x {args.seeds} seeds each)",
+            flush=True,
+        )
+        for c in todo:
+            print(f"  {c['name']}: ~{estimate_seconds(c, args.ticks, args.seeds) / 60:.0f} min")
+        if not args.list:
+            for c in todo:
+                record = run_cell(c, args.ticks, args.seeds, args.root)
+                print(f"{c['name']}: {_fmt(record)}", flush=True)
+                with open(RESULTS_MD, "w") as f:
+                    f.write(render_results(load_results(args.root)))
+    if args.report or not args.list:
+        os.makedirs(os.path.dirname(RESULTS_MD), exist_ok=True)
+        with open(RESULTS_MD, "w") as f:
+            f.write(render_results(load_results(args.root)))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,78 @@
+"""The paper grid's bookkeeping, with a stand-in for training (no experiment runs here)."""
+
+import json
+import os
+
+from benchmarks import paper
+
+
+def fake_runner(calls, rate=0.5):
+    def runner(argv):
+        calls.append(argv)
+        out = argv[argv.index("--out") + 1]
+        os.makedirs(os.path.join(out, "checkpoints"), exist_ok=True)
+        json.dump(
+            {"config": {}, "seeds": 3, "first_seed": 0}, open(os.path.join(out, "config.json"), "w")
+        )
+        json.dump(
+            {
+                "success_rate": rate,
+                "ci95": [rate - 0.1, rate + 0.1],
+                "per_seed": {"0": rate, "1": rate, "2": rate},
+                "episodes": 100,
+                "scripted_success_rate": 0.88,
+                "train_wall_s": 12.0,
+            },
+            open(os.path.join(out, "eval.json"), "w"),
+        )
+        return 0
+
+    return runner
+
+
+def test_grid_covers_the_papers_tables():
+    names = {c["name"] for c in paper.grid()}
+    assert len(names) == len(paper.grid())  # no two cells share a file
+    assert sum(c["part"] == "table1" for c in paper.grid()) == 24
+    assert sum(c["part"] == "table2" for c in paper.grid()) == 6
+    assert all(c["robots"] == 8 and c["failures"] for c in paper.grid() if c["part"] == "table2")
+
+
+def test_finished_cells_are_skipped_and_half_written_ones_redone(tmp_path):
+    root = str(tmp_path)
+    c = paper.grid()[0]
+    assert not paper.is_done(c, root)
+    calls = []
+    record = paper.run_cell(c, 100, 3, root, runner=fake_runner(calls))
+    assert paper.is_done(c, root) and record["success_rate"] == 0.5
+    assert "--seeds" in calls[0]
+    # a torn write (the JSON cut short) is not "done"
+    with open(paper.cell_path(c, root), "w") as f:
+        f.write('{"name": "x", "per_se')
+    assert not paper.is_done(c, root)
+    # and running it again resumes the run folder instead of starting over
+    paper.run_cell(c, 100, 3, root, runner=fake_runner(calls))
+    assert "--resume" in calls[1]
+    assert paper.is_done(c, root)
+
+
+def test_results_document_from_fixture_json(tmp_path):
+    root = str(tmp_path)
+    cells = {c["name"]: c for c in paper.grid()}
+    ic = cells["table1-td3-ic-2-n4"]
+    gsp = cells["table1-td3-gsp-2-n4"]
+    paper.run_cell(ic, 10, 3, root, runner=fake_runner([], rate=0.5))
+    paper.run_cell(gsp, 10, 3, root, runner=fake_runner([], rate=0.9))
+    text = paper.render_results(paper.load_results(root))
+    assert "50 [40, 60] / 91" in text  # ours with its interval, then the paper's
+    assert "90 [80, 100] / 97" in text
+    assert "TD3, obstacles 2: GSP beats IC" in text
+    assert "not run" in text  # cells without results say so
+    assert "table1-td3-gsp-2-n4 | 3 | 12 |" in text
+
+
+def test_estimate_grows_with_seeds_and_robots():
+    c4 = paper.cell("table1", "td3", "ic", "2")
+    c8 = paper.cell("table2", "td3", "ic", "2", robots=8, failures=True)
+    assert paper.estimate_seconds(c4, 1000, 3) > paper.estimate_seconds(c4, 1000, 1)
+    assert paper.estimate_seconds(c8, 1000, 1) > paper.estimate_seconds(c4, 1000, 1)
