@@ -90,7 +90,8 @@ def test_update_traces_once_and_is_deterministic(algo):
     assert not np.array_equal(state_a.noise, state0.noise) or action_dim is None
 
 
-@pytest.mark.parametrize("algo", ALGOS)
+# DQN/DDQN have no control flow to batch; TD3 (vmapped lax.cond of the policy delay) stays fast.
+@pytest.mark.parametrize("algo", [pytest.param("ddqn", marks=pytest.mark.slow), "td3"])
 def test_vmap_over_seeds(algo):
     learner, action_dim = _learner(algo)
     batch = _batch(jax.random.key(3), action_dim)
@@ -123,7 +124,7 @@ def test_vmap_over_seeds(algo):
     chex.assert_tree_all_finite(batched)
 
 
-@pytest.mark.parametrize("mode", ["mse", "ddpg"])
+@pytest.mark.parametrize("mode", [pytest.param("mse", marks=pytest.mark.slow), "ddpg"])
 def test_gsp_trace_once_vmap_and_determinism(mode):
     gsp = make_gsp(GSPConfig(mode=mode, hidden=(16,), buffer_size=64, batch_size=8), 4)
     x = jax.random.normal(jax.random.key(0), (10, 4))
