@@ -49,8 +49,7 @@ def ray_distances(robot_pos, robot_heading, layout, has_gate=True):
     Returns:
       (N, 24) distances from the body surface (geo.FAR when nothing is hit).
     """
-    angle = robot_heading[:, None] + RAY_ANGLES[None]  # (N, 24)
-    dx, dy = jnp.cos(angle), jnp.sin(angle)
+    dx, dy = ray_directions(robot_heading)
     px, py = robot_pos[:, 0:1], robot_pos[:, 1:2]  # (N, 1)
     r = geo.ROBOT_RADIUS
 
@@ -87,12 +86,23 @@ def ray_distances(robot_pos, robot_heading, layout, has_gate=True):
     return nearest
 
 
+def ray_directions(robot_heading):
+    """(N,) headings -> x and y components (N, 24) of the world-frame ray directions.
+
+    By the angle-sum identities, with one sine and cosine per robot instead of one per ray.
+    """
+    c, s = jnp.cos(robot_heading)[:, None], jnp.sin(robot_heading)[:, None]
+    ca, sa = jnp.cos(RAY_ANGLES)[None], jnp.sin(RAY_ANGLES)[None]
+    return c * ca - s * sa, s * ca + c * sa
+
+
 def payload_facing(robot_pos, robot_heading, payload_pos, half_angle):
     """(N, 24) bool: rays within `half_angle` radians of the direction to the payload.
 
     These rays always see the payload or a neighbour, so they carry no news; the authors zero them.
+    Compared by cosines (d . u >= cos(half_angle) |u|), which needs no arctangent.
     """
-    to_payload = payload_pos - robot_pos
-    bearing = jnp.arctan2(to_payload[:, 1], to_payload[:, 0])
-    relative = geo.wrap_angle(robot_heading[:, None] + RAY_ANGLES[None] - bearing[:, None])
-    return jnp.abs(relative) <= half_angle
+    to_payload = payload_pos - robot_pos  # (N, 2)
+    dx, dy = ray_directions(robot_heading)
+    along = dx * to_payload[:, 0:1] + dy * to_payload[:, 1:2]
+    return along >= jnp.cos(half_angle) * jnp.linalg.norm(to_payload, axis=-1, keepdims=True)
