@@ -12,9 +12,9 @@ import time
 
 import jax
 import jax.numpy as jnp
-from jaxswarm.envs import CollectiveTransport
 
 from benchmarks.common import emit, environment_record
+from jaxswarm.envs import CollectiveTransport
 
 
 def make_rollout(env, params, num_envs, num_ticks):

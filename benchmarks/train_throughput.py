@@ -17,10 +17,10 @@ import time
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxswarm.learners import replay_sample
 
 from benchmarks.common import emit, environment_record
 from jaxswarm.config import paper_config
+from jaxswarm.learners import replay_sample
 from jaxswarm.train import make_train
 
 CPU_PEAK_GFLOPS = 330.0

@@ -7,6 +7,7 @@ robot's wheel-commanded velocity at its grip point, rolling being cheap and side
 """
 
 import jax.numpy as jnp
+
 from jaxswarm.envs import geometry as geo
 
 CONTACT_ITERATIONS = 4

@@ -3,6 +3,7 @@
 import jax
 import jax.numpy as jnp
 from flax import struct
+
 from jaxswarm.envs import geometry as geo
 
 PAYLOAD_START_LO = jnp.array([-9.115, -4.115])

@@ -1,6 +1,7 @@
 """Trajectory pictures: arena, obstacles, goal, the payload's path with the aggregate's heading."""
 
 import numpy as np
+
 from jaxswarm.envs import geometry as geo
 
 

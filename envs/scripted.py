@@ -1,6 +1,7 @@
 """A non-learning baseline that reads only a robot's own observation: face the goal, then drive."""
 
 import jax.numpy as jnp
+
 from jaxswarm.envs.transport import WHEEL_SCALE
 
 

@@ -5,6 +5,7 @@ nearest of walls, cylinders, gate pieces and other robots (gripping or failed).
 """
 
 import jax.numpy as jnp
+
 from jaxswarm.envs import geometry as geo
 
 NUM_RAYS = 24

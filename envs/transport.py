@@ -24,6 +24,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from flax import struct
+
 from jaxswarm.envs import dynamics, layouts, sensors
 from jaxswarm.envs import geometry as geo
 

@@ -5,6 +5,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+
 from jaxswarm.envs import NUM_ACTIONS, OBS_DIM, CollectiveTransport, discrete_to_wheel_delta
 
 NUM_ROBOTS = 4

@@ -5,6 +5,7 @@ import jax
 import numpy as np
 import pytest
 import reference as ref
+
 from jaxswarm.envs import CollectiveTransport
 
 NUM_ROBOTS = 4

@@ -4,6 +4,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+
 from jaxswarm.envs import CollectiveTransport, EnvState, Layout
 
 NUM_ROBOTS = 4

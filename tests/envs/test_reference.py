@@ -5,6 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 import reference as ref
+
 from jaxswarm.envs import CollectiveTransport, EnvState, Layout, dynamics
 
 POS_ATOL = 1e-5  # metres

@@ -3,6 +3,7 @@
 import jax
 import jax.numpy as jnp
 import numpy as np
+
 from jaxswarm.envs import CollectiveTransport
 from jaxswarm.envs.scripted import scripted_action
 

@@ -6,6 +6,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+
 from jaxswarm.learners import Critic, DDPGConfig, Transition, make_ddpg, td3_config
 
 BOUND = 0.1

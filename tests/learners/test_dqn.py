@@ -6,6 +6,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+
 from jaxswarm.learners import DQNConfig, QNetwork, Transition, make_dqn
 
 SMALL = DQNConfig(hidden=(32, 32), lr=3e-3, target_update_every=20, gamma=0.5)

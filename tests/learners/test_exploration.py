@@ -3,6 +3,7 @@
 import jax
 import jax.numpy as jnp
 import numpy as np
+
 from jaxswarm.learners import (
     epsilon_greedy,
     gaussian_noise,

@@ -4,6 +4,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+
 from jaxswarm.learners import GSPConfig, gsp_reward, make_gsp
 
 NUM_ROBOTS = 4

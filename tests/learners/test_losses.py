@@ -4,6 +4,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+
 from jaxswarm.learners import double_q_learning_td_error, q_learning_td_error, td_error, td_loss
 
 Q_TM1 = jnp.array([[1.0, 2.0, 3.0], [0.5, -1.0, 0.0]])
