@@ -9,7 +9,8 @@ Observation of robot i, (31,) float32, in robot i's frame (x along its heading):
 Action, (N, 2) float32: the change of (left, right) wheel speed this tick, cm/s, clipped to
   [-max_wheel_delta, max_wheel_delta]. Non-finite entries count as 0 (no change), so a NaN from a
   policy never reaches the state. `discrete_to_wheel_delta` maps the 9 discrete actions to it.
-Reward, (N,) float32, plus goal_bonus on arrival: "paper" = -2 + cos(payload->goal, payload displacement) - proximity term;
+Reward, (N,) float32, plus goal_bonus on the arriving tick:
+  "paper" = -2 + cos(payload->goal, payload displacement) - proximity term;
   "progress" = progress_scale * (decrease of the payload-goal distance, metres) - proximity term;
   "push" = progress_scale * ((1 - push_weight) * that decrease + push_weight * the distance robot
   i's wheels drove it towards the goal this tick) - proximity term: credit for its own part.
