@@ -125,10 +125,13 @@ def resolve_contacts(bodies, body_radius, body_active, obstacles):
         depth, normal_x, normal_y = _penetrations(
             bodies + shift, body_radius, body_active, obstacles
         )
-        flat = jnp.argmax(depth)
-        deepest = depth.reshape(-1)[flat]
-        normal = jnp.stack([normal_x.reshape(-1)[flat], normal_y.reshape(-1)[flat]])
-        shift = shift + deepest * normal
+        # The deepest contact by mask rather than argmax and gather, which vectorise poorly;
+        # exact ties (rare) share their mean normal and the next iteration finishes the job.
+        deepest = jnp.max(depth)
+        is_deepest = (depth >= deepest).astype(depth.dtype)
+        count = jnp.sum(is_deepest)
+        normal = jnp.stack([jnp.sum(is_deepest * normal_x), jnp.sum(is_deepest * normal_y)])
+        shift = shift + deepest * normal / count
     depth, _, _ = _penetrations(bodies + shift, body_radius, body_active, obstacles)
     return shift, jnp.max(depth)
 

@@ -54,7 +54,7 @@ def ray_distances(robot_pos, robot_heading, layout, has_gate=True):
     px, py = robot_pos[:, 0:1], robot_pos[:, 1:2]  # (N, 1)
     r = geo.ROBOT_RADIUS
 
-    def to_discs(centres, radius, exclude_self):
+    def to_discs(centres, radius):
         qx = px - centres[None, :, 0]  # (N, M): robot centre relative to disc centre
         qy = py - centres[None, :, 1]
         # With the ray origin o = p + r d: b = d.(o - c) = s + r, |o - c|^2 = |q|^2 + 2 r s + r^2.
@@ -65,13 +65,17 @@ def ray_distances(robot_pos, robot_heading, layout, has_gate=True):
         # The where keeps the gradient finite on a miss (sqrt' is infinite at 0).
         t = -b - jnp.sqrt(jnp.where(disc > 0.0, disc, 1.0))
         hit = jnp.where(c <= 0.0, 0.0, jnp.where((disc > 0.0) & (t >= 0.0), t, geo.FAR))
-        if exclude_self:
-            hit = jnp.where(jnp.eye(centres.shape[0], dtype=bool)[:, None, :], geo.FAR, hit)
-        return jnp.min(hit, axis=-1)
+        num_robots = robot_pos.shape[0]
+        is_self = jnp.eye(num_robots, centres.shape[0], dtype=bool)  # robot i never sees itself
+        return jnp.min(jnp.where(is_self[:, None, :], geo.FAR, hit), axis=-1)
 
-    nearest = to_discs(robot_pos, geo.ROBOT_RADIUS, exclude_self=True)
-    if layout.cylinders.shape[0]:
-        nearest = jnp.minimum(nearest, to_discs(layout.cylinders, geo.CYLINDER_RADIUS, False))
+    # Robots and cylinders in one pass: one set of discs, one reduction.
+    num_robots, num_cylinders = robot_pos.shape[0], layout.cylinders.shape[0]
+    centres = jnp.concatenate([robot_pos, layout.cylinders], axis=0)
+    radius = jnp.concatenate(
+        [jnp.full(num_robots, geo.ROBOT_RADIUS), jnp.full(num_cylinders, geo.CYLINDER_RADIUS)]
+    )
+    nearest = to_discs(centres, radius[None, None, :])
     ox, oy = px + r * dx, py + r * dy
     hx, hy = geo.ARENA_HALF_EXTENT[0], geo.ARENA_HALF_EXTENT[1]
     ax, ay = jnp.maximum(jnp.abs(dx), 1e-9), jnp.maximum(jnp.abs(dy), 1e-9)

@@ -14,6 +14,8 @@ Reward, (N,) float32, plus goal_bonus on the arriving tick:
   "progress" = progress_scale * (decrease of the payload-goal distance, metres) - proximity term;
   "push" = progress_scale * ((1 - push_weight) * that decrease + push_weight * the distance robot
   i's wheels drove it towards the goal this tick) - proximity term: credit for its own part.
+  Both subtract time_penalty each tick: with a reward that is positive while moving, arriving
+  would end the income, and a learner may prefer to circle the goal (we saw it do so).
 terminated: the payload centre is inside the goal disc. truncated: the time limit, not terminated.
 State: `EnvState`. Step info: `StepInfo` (final observation before auto-reset, GSP label, ...).
 """
@@ -60,6 +62,7 @@ class EnvParams:
     progress_scale: float = 100.0  # reward per metre of progress ("progress", "push" rewards)
     push_weight: float = 0.5  # share of the robot's own push in the "push" reward
     goal_bonus: float = 0.0  # reward to every robot on the tick the payload reaches the goal
+    time_penalty: float = 0.0  # subtracted every tick from the "progress" and "push" rewards
     min_displacement: float = 1e-4  # metres; below it the cosine term is 0
     reward: str = struct.field(pytree_node=False, default="paper")
     proximity_model: str = struct.field(pytree_node=False, default="argos")
@@ -398,7 +401,7 @@ class CollectiveTransport:
             return -2.0 + direction_term - proximity
         progress = geo.safe_norm(to_goal) - geo.safe_norm(goal - next_state.payload_pos)
         if params.reward == "progress":
-            return params.progress_scale * progress - proximity
+            return params.progress_scale * progress - proximity - params.time_penalty
         if params.reward != "push":
             raise ValueError(f"reward={params.reward!r} is not allowed; choose one of {REWARDS}")
         # Each robot's wheel-commanded travel this tick along the payload's direction to the goal.
@@ -406,4 +409,4 @@ class CollectiveTransport:
         goal_direction = to_goal / jnp.maximum(geo.safe_norm(to_goal), 1e-6)
         push = forward * (geo.unit(state.robot_heading) @ goal_direction)
         mixed = (1.0 - params.push_weight) * progress + params.push_weight * push
-        return params.progress_scale * mixed - proximity
+        return params.progress_scale * mixed - proximity - params.time_penalty

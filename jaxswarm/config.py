@@ -36,6 +36,7 @@ class TrainConfig:
         it spans about [-1, 1] (the top turn rate is ~0.017 rad per tick at 10 cm/s).
       chunk_ticks: ticks per compiled chunk; between chunks the CLI reports and checkpoints.
       eval_every: chunks between greedy evaluations on the test layouts (0: only at the end).
+      lr_anneal: the learner's learning rates fall linearly to a tenth over the run's updates.
     """
 
     algo: str = "td3"
@@ -54,6 +55,7 @@ class TrainConfig:
     gsp_label_scale: float = 60.0
     chunk_ticks: int = 2000
     eval_every: int = 0
+    lr_anneal: bool = False
     env: EnvParams = dataclasses.field(default_factory=EnvParams)
     dqn: DQNConfig = dataclasses.field(default_factory=DQNConfig)
     ddqn: DQNConfig = dataclasses.field(default_factory=lambda: DQNConfig(double=True))
@@ -123,10 +125,11 @@ def fast_config(**fields) -> TrainConfig:
     """
     base = TrainConfig(
         num_envs=32,
-        total_ticks=60_000,
+        total_ticks=100_000,
+        lr_anneal=True,
         learning_starts=500,
         reward_scale=1.0,
-        env=EnvParams(reward="push", max_wheel_delta=1.0, progress_scale=100.0, goal_bonus=100.0),
+        env=EnvParams(reward="push", max_wheel_delta=1.0, progress_scale=100.0, time_penalty=1.0),
         td3=td3_config(
             gamma=0.99,
             batch_size=256,

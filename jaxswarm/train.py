@@ -8,6 +8,7 @@ independent seeds in one program; the CLI runs `run_chunk` repeatedly instead, t
 checkpoint between chunks.
 """
 
+import dataclasses
 from typing import NamedTuple
 
 import jax
@@ -74,9 +75,13 @@ class Trainer(NamedTuple):
 
 
 def make_learner(config: TrainConfig, obs_dim: int):
+    hyper = config.learner
+    if config.lr_anneal:
+        updates = (config.total_ticks - config.learning_starts) * config.updates_per_tick
+        hyper = dataclasses.replace(hyper, lr_anneal_steps=max(updates, 1))
     if config.discrete:
-        return make_dqn(config.learner, obs_dim)
-    return make_ddpg(config.learner, obs_dim, 2, config.env.max_wheel_delta)
+        return make_dqn(hyper, obs_dim)
+    return make_ddpg(hyper, obs_dim, 2, config.env.max_wheel_delta)
 
 
 def make_train(config: TrainConfig) -> Trainer:

@@ -54,6 +54,8 @@ class DDPGConfig:
         gaussian_std: Gaussian exploration std (units of the bound).
         loss: critic loss kind, see ``losses.td_loss``.
         max_grad_norm: global-norm gradient clipping for both nets; None disables it.
+        lr_anneal_steps: updates over which both learning rates fall linearly to a tenth;
+            None keeps them constant (the paper).
         twin_critics: TD3 clipped double-Q (min of two critics in the target).
         policy_delay: critic updates per actor/target update (TD3: 2).
         target_smoothing: TD3 target policy smoothing.
@@ -75,6 +77,7 @@ class DDPGConfig:
     gaussian_std: float = 0.1
     loss: str = "mse"
     max_grad_norm: float | None = None
+    lr_anneal_steps: int | None = None
     twin_critics: bool = False
     policy_delay: int = 1
     target_smoothing: bool = False
@@ -97,6 +100,12 @@ class DDPGConfig:
         check_choice("loss", self.loss, LOSS_KINDS)
         if self.max_grad_norm is not None:
             check_range("max_grad_norm", self.max_grad_norm, 0.0, _INF, low_open=True)
+        if self.lr_anneal_steps is not None and (
+            not isinstance(self.lr_anneal_steps, int) or self.lr_anneal_steps < 1
+        ):
+            raise ValueError(
+                f"lr_anneal_steps={self.lr_anneal_steps!r} is out of range; allowed None or >= 1"
+            )
         check_choice("twin_critics", self.twin_critics, (False, True))
         check_range("policy_delay", self.policy_delay, 1, _INF, high_open=True)
         if not isinstance(self.policy_delay, int):
@@ -147,8 +156,8 @@ def make_ddpg(
     actor = Actor(action_dim=action_dim, action_bound=action_bound, hidden=config.hidden)
     critic = Critic(hidden=config.hidden)
     num_critics = 2 if config.twin_critics else 1
-    actor_opt = make_optimizer(config.actor_lr, config.max_grad_norm)
-    critic_opt = make_optimizer(config.critic_lr, config.max_grad_norm)
+    actor_opt = make_optimizer(config.actor_lr, config.max_grad_norm, config.lr_anneal_steps)
+    critic_opt = make_optimizer(config.critic_lr, config.max_grad_norm, config.lr_anneal_steps)
     # Critic params carry a leading (num_critics,) axis on every leaf.
     critics_apply = jax.vmap(critic.apply, in_axes=(0, None, None))
 

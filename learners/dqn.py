@@ -39,6 +39,8 @@ class DQNConfig:
         double: Double DQN target (online net selects, target net evaluates).
         loss: TD loss kind, see ``losses.td_loss``.
         max_grad_norm: global-norm gradient clipping; None disables it.
+        lr_anneal_steps: updates over which the learning rate falls linearly to a tenth;
+            None keeps it constant (the paper).
     """
 
     gamma: float = 0.99997
@@ -53,6 +55,7 @@ class DQNConfig:
     double: bool = False
     loss: str = "mse"
     max_grad_norm: float | None = None
+    lr_anneal_steps: int | None = None
 
     def __post_init__(self):
         check_range("gamma", self.gamma, 0.0, 1.0, low_open=True)
@@ -65,13 +68,27 @@ class DQNConfig:
         check_range("target_update_every", self.target_update_every, 1, float("inf"))
         check_hidden("hidden", self.hidden)
         check_choice("double", self.double, (False, True))
+        if self.lr_anneal_steps is not None and (
+            not isinstance(self.lr_anneal_steps, int) or self.lr_anneal_steps < 1
+        ):
+            raise ValueError(
+                f"lr_anneal_steps={self.lr_anneal_steps!r} is out of range; allowed None or >= 1"
+            )
         check_choice("loss", self.loss, LOSS_KINDS)
         if self.max_grad_norm is not None:
             check_range("max_grad_norm", self.max_grad_norm, 0.0, float("inf"), low_open=True)
 
 
-def make_optimizer(lr: float, max_grad_norm: float | None) -> optax.GradientTransformation:
-    """Adam, optionally preceded by global-norm clipping."""
+def make_optimizer(
+    lr: float, max_grad_norm: float | None, anneal_steps: int | None = None
+) -> optax.GradientTransformation:
+    """Adam, optionally preceded by global-norm clipping.
+
+    With `anneal_steps`, the learning rate falls linearly to a tenth of `lr` over that many
+    updates and stays there: late updates then refine the policy instead of swinging it.
+    """
+    if anneal_steps:
+        lr = optax.linear_schedule(lr, 0.1 * lr, anneal_steps)
     adam = optax.adam(lr)
     if max_grad_norm is None:
         return adam
@@ -90,7 +107,7 @@ def make_dqn(config: DQNConfig, obs_dim: int, num_actions: int = 9) -> Learner:
         A Learner; actions are int32 (num_actors,).
     """
     network = QNetwork(num_actions=num_actions, hidden=config.hidden)
-    optimizer = make_optimizer(config.lr, config.max_grad_norm)
+    optimizer = make_optimizer(config.lr, config.max_grad_norm, config.lr_anneal_steps)
 
     def init(key: jax.Array, obs_example: jax.Array, num_actors: int) -> LearnerState:
         assert obs_example.shape == (obs_dim,), f"obs_example {obs_example.shape} != ({obs_dim},)"

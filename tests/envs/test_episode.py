@@ -4,9 +4,9 @@ import chex
 import jax
 import numpy as np
 import pytest
-import reference as ref
 
 from jaxswarm.envs import CollectiveTransport
+from tests.envs import reference as ref
 
 NUM_ROBOTS = 4
 NUM_RESETS = 500

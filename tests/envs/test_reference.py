@@ -4,9 +4,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-import reference as ref
 
 from jaxswarm.envs import CollectiveTransport, EnvState, Layout, dynamics
+from tests.envs import reference as ref
 
 POS_ATOL = 1e-5  # metres
 ANGLE_ATOL = 1e-5  # radians

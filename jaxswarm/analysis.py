@@ -1,0 +1,104 @@
+"""Looking inside trained policies: the GSP probe, robot roles, other swarm sizes."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxswarm import evaluation
+from jaxswarm.envs import CollectiveTransport
+
+
+def gsp_probe(trainer, carry, num_points=400, amplitude=0.1):
+    """The paper's probe of a trained GSP network.
+
+    Robot k's broadcast slot is fed amplitude * (1 + sin((k + 1) t)) / 2 over t in [0, 2 pi]
+    (frequency rising with the slot, values within the broadcasts' usual range), first one slot at
+    a time with the others 0, then all together.
+
+    Returns:
+      t (T,), inputs (N, T), alone (N, T) predictions with only slot k fed, together (T,);
+      predictions in radians per tick (the network's output divided by the label scale).
+    """
+    if trainer.config.method != "gsp":
+        raise ValueError(f"the probe needs a GSP run, not method={trainer.config.method!r}")
+    from jaxswarm.learners import make_gsp
+
+    num_robots = trainer.config.num_robots
+    gsp = make_gsp(trainer.config.gsp, num_robots)
+    t = jnp.linspace(0.0, 2 * jnp.pi, num_points)
+    inputs = amplitude * (1 + jnp.sin(jnp.arange(1, num_robots + 1)[:, None] * t[None])) / 2
+    scale = trainer.config.gsp_label_scale
+    alone = jnp.stack(
+        [
+            gsp.predict(carry.gsp, jnp.zeros((num_points, num_robots)).at[:, k].set(inputs[k]))
+            for k in range(num_robots)
+        ]
+    )
+    together = gsp.predict(carry.gsp, inputs.T)
+    return tuple(np.asarray(x) for x in (t, inputs, alone / scale, together / scale))
+
+
+def save_probe_plot(path, probe, title=None):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t, inputs, alone, together = probe
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+    for k in range(inputs.shape[0]):
+        top.plot(t, inputs[k], label=f"P{k + 1}")
+        bottom.plot(t, alone[k], label=f"only P{k + 1}")
+    bottom.plot(t, together, "k", lw=2, label="all together")
+    top.set_ylabel("broadcast fed")
+    bottom.set_ylabel("predicted heading change (rad/tick)")
+    bottom.set_xlabel("t")
+    top.legend(fontsize=7, ncol=4)
+    bottom.legend(fontsize=7, ncol=3)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def goal_facing_robot(result, tick=300):
+    """(episodes,) index of the robot on the goal side of the ring at `tick` of each episode.
+
+    The paper saw the aggregate turn at the start so that one robot leads; this counts which.
+    """
+    goal = np.array([4.5, 0.0])
+    robots = np.asarray(result.robot_path)[:, tick]  # (E, N, 2)
+    payload = np.asarray(result.payload_path)[:, tick]  # (E, 2)
+    to_goal = goal - payload
+    to_goal /= np.linalg.norm(to_goal, axis=-1, keepdims=True)
+    along = np.einsum("enk,ek->en", robots - payload[:, None], to_goal)
+    return np.argmax(along, axis=-1)
+
+
+def evaluate_with_robots(trainer, carry, num_robots, keys=None):
+    """A policy trained with N robots, run on aggregates of `num_robots` (IC and GSP).
+
+    The policy's input does not depend on N for IC. For GSP, the network reads the first N
+    broadcasts, padding with zeros when there are fewer robots (the trained slots keep their
+    meaning; extra robots are not heard). GK's input size depends on N, so it cannot transfer.
+    """
+    config = trainer.config
+    if config.method == "gk" and num_robots != config.num_robots:
+        raise ValueError("a GK policy's input has 4 (N - 1) values: it cannot change N")
+    env = CollectiveTransport(num_robots, config.obstacles)
+    params = env.check_params(config.env)
+    trained = config.num_robots
+
+    def fit(broadcast):
+        if num_robots >= trained:
+            return broadcast[:trained]
+        return jnp.pad(broadcast, (0, trained - num_robots))
+
+    base_policy = trainer.policy(carry)
+
+    def policy(obs, team):
+        return base_policy(obs, team.replace(broadcast=fit(team.broadcast)))
+
+    keys = evaluation.test_keys() if keys is None else keys
+    return jax.jit(lambda k: evaluation.evaluate(env, params, policy, k))(keys)
