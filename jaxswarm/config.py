@@ -115,64 +115,48 @@ def _int_at_least(name, value, low):
         raise ValueError(f"{name}={value!r} is out of range; allowed integers >= {low}")
 
 
+# The fast preset's learner settings, shared by the algorithms of each family.
+_FAST_ACTOR_CRITIC = dict(
+    gamma=0.99,
+    batch_size=256,
+    buffer_size=500_000,
+    hidden=(256, 256),
+    actor_lr=3e-4,
+    critic_lr=3e-4,
+    tau=5e-3,
+    critic_weight_decay=0.0,
+    exploration="gaussian",
+    gaussian_std=0.2,
+)
+_FAST_Q_LEARNING = dict(
+    gamma=0.99,
+    batch_size=256,
+    buffer_size=500_000,
+    lr=3e-4,
+    epsilon_decay=1.0 / 20_000,
+    epsilon_end=0.05,
+    target_update_every=500,
+)
+
+
 def fast_config(**fields) -> TrainConfig:
     """The CLI's default: what makes this task learnable in minutes on two CPU cores.
 
-    Each deviation from the paper is a field (docs/FIDELITY.md lists them with the reasons):
-    the progress reward instead of the paper's direction-only one, a wheel change bound of
-    1 cm/s per tick (the authors' code) instead of 0.1, gamma 0.99, 32 environments, larger
-    batches, smaller networks and a shorter episode of updates-per-tick.
+    Each deviation from the paper is a field; docs/FIDELITY.md lists them with the reasons: the
+    "push" reward with a time penalty instead of the paper's direction-only reward, a wheel
+    change bound of 1 cm/s per tick (the authors' code) instead of 0.1, gamma 0.99, 32
+    environments, larger batches, smaller networks and annealed learning rates.
     """
     base = TrainConfig(
         num_envs=32,
         total_ticks=100_000,
         lr_anneal=True,
         learning_starts=500,
-        reward_scale=1.0,
         env=EnvParams(reward="push", max_wheel_delta=1.0, progress_scale=100.0, time_penalty=1.0),
-        td3=td3_config(
-            gamma=0.99,
-            batch_size=256,
-            buffer_size=500_000,
-            hidden=(256, 256),
-            actor_lr=3e-4,
-            critic_lr=3e-4,
-            tau=5e-3,
-            critic_weight_decay=0.0,
-            exploration="gaussian",
-            gaussian_std=0.2,
-        ),
-        ddpg=DDPGConfig(
-            gamma=0.99,
-            batch_size=256,
-            buffer_size=500_000,
-            hidden=(256, 256),
-            actor_lr=3e-4,
-            critic_lr=3e-4,
-            tau=5e-3,
-            critic_weight_decay=0.0,
-            exploration="gaussian",
-            gaussian_std=0.2,
-        ),
-        dqn=DQNConfig(
-            gamma=0.99,
-            batch_size=256,
-            buffer_size=500_000,
-            lr=3e-4,
-            epsilon_decay=1.0 / 20_000,
-            epsilon_end=0.05,
-            target_update_every=500,
-        ),
-        ddqn=DQNConfig(
-            gamma=0.99,
-            batch_size=256,
-            buffer_size=500_000,
-            lr=3e-4,
-            double=True,
-            epsilon_decay=1.0 / 20_000,
-            epsilon_end=0.05,
-            target_update_every=500,
-        ),
+        td3=td3_config(**_FAST_ACTOR_CRITIC),
+        ddpg=DDPGConfig(**_FAST_ACTOR_CRITIC),
+        dqn=DQNConfig(**_FAST_Q_LEARNING),
+        ddqn=DQNConfig(double=True, **_FAST_Q_LEARNING),
         gsp=GSPConfig(mode="ddpg", hidden=(64, 64), buffer_size=100_000, batch_size=256),
     )
     return override(base, fields) if fields else base

@@ -29,28 +29,20 @@ def tiny(algo, method, **extra):
     return fast_config(**fields)
 
 
+def _as_arrays(tree):
+    """Leaves as NumPy arrays, typed keys as their raw data."""
+    return jax.tree.leaves(
+        jax.tree.map(
+            lambda x: np.asarray(
+                jax.random.key_data(x) if jnp.issubdtype(x.dtype, jax.dtypes.prng_key) else x
+            ),
+            tree,
+        )
+    )
+
+
 def leaves_equal(a, b):
-    a = jax.tree.leaves(
-        jax.tree.map(
-            lambda x: (
-                np.asarray(jax.random.key_data(x))
-                if jnp.issubdtype(x.dtype, jax.dtypes.prng_key)
-                else np.asarray(x)
-            ),
-            a,
-        )
-    )
-    b = jax.tree.leaves(
-        jax.tree.map(
-            lambda x: (
-                np.asarray(jax.random.key_data(x))
-                if jnp.issubdtype(x.dtype, jax.dtypes.prng_key)
-                else np.asarray(x)
-            ),
-            b,
-        )
-    )
-    return all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
+    return all(np.array_equal(x, y) for x, y in zip(_as_arrays(a), _as_arrays(b), strict=True))
 
 
 # Every algorithm and every method at least once, in four compilations.
