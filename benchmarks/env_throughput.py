@@ -75,6 +75,34 @@ def vmas_rate(num_envs, num_ticks):
     return num_envs * num_ticks / (time.perf_counter() - start)
 
 
+def profile(env, params, num_envs, repeats=5):
+    """Where a batched step's time goes: its parts timed alone, ms per batch (steady state)."""
+    keys = jax.random.split(jax.random.key(0), num_envs)
+    obs, state = jax.vmap(env.reset, in_axes=(0, None))(keys, params)
+    action = jnp.full((num_envs, env.num_robots, 2), 0.5 * params.max_wheel_delta)
+    parts = {
+        "sample_reset_layout": lambda: jax.vmap(env._initial_state, in_axes=(0, None))(
+            keys, params
+        ),
+        "observe_sensors": lambda: jax.vmap(env._observe, in_axes=(0, None))(state, params),
+        "move_and_contacts": lambda: jax.vmap(env._move, in_axes=(0, 0, None))(
+            state, action, params
+        ),
+        "step_with_auto_reset": lambda: jax.vmap(env.step, in_axes=(0, 0, 0, None))(
+            keys, state, action, params
+        ),
+    }
+    timings = {}
+    for name, fn in parts.items():
+        fn = jax.jit(fn)
+        jax.block_until_ready(fn())
+        start = time.perf_counter()
+        for _ in range(repeats):
+            jax.block_until_ready(fn())
+        timings[name + "_ms"] = (time.perf_counter() - start) / repeats * 1e3
+    return timings
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--batches", type=int, nargs="+", default=[1, 64, 1024, 4096])
@@ -83,6 +111,7 @@ def main(argv=None):
     parser.add_argument("--obstacles", default="2")
     parser.add_argument("--compare", action="store_true")
     parser.add_argument("--out", default=None, help="append JSON lines to this file")
+    parser.add_argument("--profile", action="store_true", help="also time the step's parts")
     args = parser.parse_args(argv)
     env = CollectiveTransport(args.robots, args.obstacles)
     params = env.default_params
@@ -105,6 +134,8 @@ def main(argv=None):
             "steady_s": run_s,
             **base,
         }
+        if args.profile:
+            record["profile"] = profile(env, params, num_envs)
         if args.compare:
             record["vmas_transport_env_steps_per_s"] = vmas_rate(num_envs, min(ticks, 100))
             record["ratio_vs_vmas"] = rate / record["vmas_transport_env_steps_per_s"]

@@ -89,7 +89,8 @@ def _penetrations(bodies, body_radius, body_active, obstacles):
 
     if cylinders.shape[0]:
         discs(cylinders, geo.CYLINDER_RADIUS, jnp.ones(cylinders.shape[0]))
-    discs(static_discs, geo.ROBOT_RADIUS, static_active)
+    if static_discs is not None:
+        discs(static_discs, geo.ROBOT_RADIUS, static_active)
     if piece_lo is not None:
         for k in range(piece_lo.shape[0]):
             # Distance to a box is the distance to its nearest point; empty boxes are skipped.

@@ -73,7 +73,7 @@ def no_gate(num_pieces=2):
     return empty, empty
 
 
-def sample_failure_ticks(key, num_robots, enabled, probability, max_fraction, max_tick):
+def sample_failure_ticks(key, num_robots, probability, max_fraction, max_tick):
     """Tick at which each robot fails, or NEVER.
 
     Up to floor(max_fraction * N) distinct robots are candidates; each fails with `probability`
@@ -82,6 +82,6 @@ def sample_failure_ticks(key, num_robots, enabled, probability, max_fraction, ma
     key_perm, key_fail, key_tick = jax.random.split(key, 3)
     rank = jnp.argsort(jax.random.permutation(key_perm, num_robots))
     is_candidate = rank < jnp.floor(max_fraction * num_robots)
-    fails = enabled & is_candidate & jax.random.bernoulli(key_fail, probability, (num_robots,))
+    fails = is_candidate & jax.random.bernoulli(key_fail, probability, (num_robots,))
     ticks = jax.random.randint(key_tick, (num_robots,), 0, max_tick + 1)
     return jnp.where(fails, ticks, NEVER).astype(jnp.int32)

@@ -55,7 +55,8 @@ class EnvParams:
     proximity_range: float = 2.0  # metres (paper); the authors' code mostly used 1.0
     payload_facing_half_angle: float = float(np.deg2rad(60.0))
     gate_opening: float = 4.0  # metres; the training loop lowers it from 9.7 for the curriculum
-    failures: bool = False
+    # Static: without failures the step leaves out the failure draw and the failed-robot contacts.
+    failures: bool = struct.field(pytree_node=False, default=False)
     failure_probability: float = 0.25
     failure_max_fraction: float = 0.75
     failure_max_tick: int = 2250
@@ -198,14 +199,16 @@ class CollectiveTransport:
             gate_lo, gate_hi = layouts.sample_gate(key_gate, payload_pos, params.gate_opening)
         else:
             gate_lo, gate_hi = layouts.no_gate()
-        fail_tick = layouts.sample_failure_ticks(
-            key_fail,
-            self.num_robots,
-            jnp.asarray(params.failures),
-            params.failure_probability,
-            params.failure_max_fraction,
-            params.failure_max_tick,
-        )
+        if params.failures:
+            fail_tick = layouts.sample_failure_ticks(
+                key_fail,
+                self.num_robots,
+                params.failure_probability,
+                params.failure_max_fraction,
+                params.failure_max_tick,
+            )
+        else:
+            fail_tick = jnp.full((self.num_robots,), layouts.NEVER, jnp.int32)
         return EnvState(
             payload_pos=payload_pos,
             payload_angle=payload_angle,
@@ -340,7 +343,7 @@ class CollectiveTransport:
         )
         active = jnp.concatenate([jnp.ones(1), attached.astype(jnp.float32)])
         shift, residual = dynamics.resolve_contacts(
-            bodies, radius, active, self._obstacles(state, attached)
+            bodies, radius, active, self._obstacles(state, attached, params.failures)
         )
         # A contact the pushes could not settle keeps the aggregate where it was, which was clear.
         settled = residual <= dynamics.CONTACT_TOLERANCE
@@ -362,13 +365,13 @@ class CollectiveTransport:
         )
         return next_state, heading_change, attached
 
-    def _obstacles(self, state, attached):
+    def _obstacles(self, state, attached, include_failed=True):
         layout = state.layout
         return (
             layout.cylinders,
             layout.gate_lo if self.has_gate else None,
             layout.gate_hi if self.has_gate else None,
-            state.robot_pos,
+            state.robot_pos if include_failed else None,
             (~attached).astype(jnp.float32),
         )
 
