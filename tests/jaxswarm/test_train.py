@@ -115,3 +115,13 @@ def test_greedy_evaluation_runs_and_reports_rates():
     result = jax.jit(lambda c: evaluate_carry(trainer, c, keys))(carry)
     assert result.success.shape == (3,)
     assert np.all((np.asarray(result.length) >= 1) & (np.asarray(result.length) <= 40))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("algo", ["dqn", "ddqn", "ddpg", "td3"])
+@pytest.mark.parametrize("method", ["ic", "gk", "gsp"])
+def test_every_algorithm_with_every_method(algo, method):
+    trainer = make_train(tiny(algo, method))
+    carry = jax.jit(trainer.train)(jax.random.key(0))
+    chex.assert_tree_all_finite(carry.learner.params)
+    assert int(carry.replay.size) == 60 * 2 * 4 and int(carry.stats.updates) == 50
