@@ -37,6 +37,8 @@ class TrainConfig:
       chunk_ticks: ticks per compiled chunk; between chunks the CLI reports and checkpoints.
       eval_every: chunks between greedy evaluations on the test layouts (0: only at the end).
       lr_anneal: the learner's learning rates fall linearly to a tenth over the run's updates.
+      store_terminal: keep the transitions that reach the goal (False: drop them, as the
+        authors' code does).
     """
 
     algo: str = "td3"
@@ -56,6 +58,7 @@ class TrainConfig:
     chunk_ticks: int = 2000
     eval_every: int = 0
     lr_anneal: bool = False
+    store_terminal: bool = True
     env: EnvParams = dataclasses.field(default_factory=EnvParams)
     dqn: DQNConfig = dataclasses.field(default_factory=DQNConfig)
     ddqn: DQNConfig = dataclasses.field(default_factory=lambda: DQNConfig(double=True))

@@ -189,6 +189,8 @@ def make_train(config: TrainConfig) -> Trainer:
         # The transition's next input is the state reached, before any auto-reset.
         next_x = inputs(carry.gsp, info.final_obs, info.final_team)
         stored = info.attached.reshape(num_actors)
+        if not config.store_terminal:
+            stored = stored & ~jnp.repeat(terminated, num_robots)
         transitions = Transition(
             obs=x.reshape(num_actors, obs_dim),
             action=action,

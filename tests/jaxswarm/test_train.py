@@ -125,3 +125,12 @@ def test_every_algorithm_with_every_method(algo, method):
     carry = jax.jit(trainer.train)(jax.random.key(0))
     chex.assert_tree_all_finite(carry.learner.params)
     assert int(carry.replay.size) == 60 * 2 * 4 and int(carry.stats.updates) == 50
+
+
+def test_terminal_transitions_can_be_dropped_as_the_authors_did():
+    # a goal radius that covers the whole arena: every first tick terminates
+    keep = make_train(tiny("ddqn", "ic", **{"env.goal_radius": 30.0}))
+    drop = make_train(tiny("ddqn", "ic", **{"env.goal_radius": 30.0, "store_terminal": False}))
+    run = lambda t: jax.jit(lambda k: t.run_chunk(t.init(k), 5))(jax.random.key(0))
+    assert int(run(keep).replay.size) == 5 * 2 * 4
+    assert int(run(drop).replay.size) == 0
