@@ -53,7 +53,7 @@ def build_parser():
     return parser
 
 
-def make_config(args):
+def make_config(args, algo=None):
     from jaxswarm.config import PRESETS
 
     if args.preset not in PRESETS:
@@ -65,7 +65,7 @@ def make_config(args):
     if args.eval_episodes < 1:
         raise UsageError(f"--eval-episodes {args.eval_episodes} is out of range; allowed >= 1")
     fields = {
-        "algo": args.algo,
+        "algo": algo or args.algo,
         "method": args.method,
         "obstacles": args.obstacles,
         "num_robots": args.robots,
@@ -106,17 +106,18 @@ def _progress(done, start_done, total, start, stats_line):
 
 
 def run_scripted(args, out):
+    import jax
     import numpy as np
 
     from jaxswarm import evaluation, plots
     from jaxswarm.baseline import evaluate_scripted
     from jaxswarm.envs import CollectiveTransport
 
-    config = make_config(args)
+    # The scripted controller learns nothing: the config only carries the environment's fields.
+    config = make_config(args, algo="td3")
     env = CollectiveTransport(config.num_robots, config.obstacles)
     params = config.env
     rate, result = evaluate_scripted(env, params, args.eval_episodes)
-    import jax
 
     layouts = jax.vmap(lambda k: env.reset(k, params)[1].layout)(
         evaluation.test_keys(args.eval_episodes)

@@ -98,3 +98,24 @@ def test_tiny_run_writes_its_outputs_and_resumes(tmp_path):
     assert main(["--out", out, "--resume", "--eval-episodes", "2", "--no-progress"]) == 0
     again = json.load(open(os.path.join(out, "eval.json")))
     assert again["per_seed"] == report["per_seed"]
+
+
+def test_scripted_baseline_reports_its_success(tmp_path):
+    out = str(tmp_path / "scripted")
+    argv = [
+        "--algo",
+        "scripted",
+        "--obstacles",
+        "0",
+        "--eval-episodes",
+        "2",
+        "--set",
+        "env.max_steps=50",
+        "--out",
+        out,
+    ]
+    assert main(argv) == 0
+    report = json.load(open(os.path.join(out, "eval.json")))
+    assert report["policy"] == "scripted" and report["episodes"] == 2
+    assert report["success_rate"] == 0.0  # 50 ticks are far too few to cross the arena
+    assert os.path.exists(os.path.join(out, "trajectories.png"))
