@@ -44,8 +44,6 @@ class GSPConfig:
         hidden: hidden widths of the actor and (ddpg mode) the critic.
         actor_lr: Adam learning rate of the actor in ddpg mode.
         critic_lr: Adam learning rate of the critic in ddpg mode.
-        tau: Polyak rate of DDPG target networks; unused because ``discount`` is 0 (there is no
-            bootstrapped target, hence no target network). Kept for parity with the paper's setup.
         lr: Adam learning rate in mse mode.
         buffer_size: capacity of the GSP replay buffer.
         batch_size: samples per update.
@@ -62,7 +60,6 @@ class GSPConfig:
     hidden: tuple[int, ...] = DDPG_HIDDEN
     actor_lr: float = 1e-4
     critic_lr: float = 1e-3
-    tau: float = 1e-3
     lr: float = 1e-3
     buffer_size: int = 100_000
     batch_size: int = 100
@@ -75,7 +72,6 @@ class GSPConfig:
         check_hidden("hidden", self.hidden)
         check_range("actor_lr", self.actor_lr, 0.0, _INF, low_open=True, high_open=True)
         check_range("critic_lr", self.critic_lr, 0.0, _INF, low_open=True, high_open=True)
-        check_range("tau", self.tau, 0.0, 1.0, low_open=True)
         check_range("lr", self.lr, 0.0, _INF, low_open=True, high_open=True)
         check_range("buffer_size", self.buffer_size, 1, _INF, high_open=True)
         check_range("batch_size", self.batch_size, 1, _INF, high_open=True)

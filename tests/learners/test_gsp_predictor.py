@@ -26,13 +26,7 @@ def _small(mode, **kw):
 
 def test_defaults_and_validation():
     c = GSPConfig()
-    assert (c.mode, c.hidden, c.actor_lr, c.critic_lr, c.tau) == (
-        "ddpg",
-        (400, 300),
-        1e-4,
-        1e-3,
-        1e-3,
-    )
+    assert (c.mode, c.hidden, c.actor_lr, c.critic_lr) == ("ddpg", (400, 300), 1e-4, 1e-3)
     assert (c.lr, c.buffer_size, c.batch_size, c.noise_std, c.discount) == (
         1e-3, 100_000, 100, 0.1, 0.0
     )  # fmt: skip
