@@ -1,4 +1,4 @@
-"""Planar geometry shared by the dynamics and the sensors: rotations, ray casts, penetrations.
+"""Planar geometry shared by the dynamics and the sensors: sizes, rotations, the gate's ray cast.
 
 Every function here is written for single points, rays or discs and broadcasts over leading axes.
 Divisions and square roots are guarded so that `jax.grad` stays finite where a branch is not taken.
@@ -43,29 +43,6 @@ def safe_norm(vec):
     return jnp.where(positive, jnp.sqrt(jnp.where(positive, sq, 1.0)), 0.0)
 
 
-def ray_disc(origin, direction, centre, radius):
-    """Distance along a ray to a disc's boundary.
-
-    Args:
-      origin: (..., 2) ray origins.
-      direction: (..., 2) unit directions.
-      centre: (..., 2) disc centres (broadcast against the rays).
-      radius: (...,) or scalar disc radii.
-
-    Returns:
-      (...,) distance to the first crossing; 0 when the origin is inside the disc; FAR on a miss.
-    """
-    rel = origin - centre
-    b = jnp.sum(rel * direction, axis=-1)
-    c = jnp.sum(rel * rel, axis=-1) - radius**2
-    disc = b * b - c
-    hits_line = disc > 0.0
-    root = jnp.sqrt(jnp.where(hits_line, disc, 1.0))
-    t = -b - root
-    ahead = hits_line & (t >= 0.0)
-    return jnp.where(c <= 0.0, 0.0, jnp.where(ahead, t, FAR))
-
-
 def _safe_inverse(x):
     return 1.0 / jnp.where(jnp.abs(x) < _TINY, jnp.where(x < 0, -_TINY, _TINY), x)
 
@@ -88,54 +65,3 @@ def ray_box(origin, direction, lo, hi):
     nonempty = jnp.all(hi > lo, axis=-1)
     hit = nonempty & (t_exit >= jnp.maximum(t_enter, 0.0))
     return jnp.where(hit, jnp.maximum(t_enter, 0.0), FAR)
-
-
-def ray_arena(origin, direction):
-    """Distance along a ray from inside the arena to its walls: (..., 2) -> (...,)."""
-    inv = _safe_inverse(direction)
-    bound = jnp.where(direction > 0, ARENA_HALF_EXTENT, -ARENA_HALF_EXTENT)
-    t = (bound - origin) * inv
-    t = jnp.where(jnp.abs(direction) < _TINY, FAR, t)
-    return jnp.maximum(jnp.min(t, axis=-1), 0.0)
-
-
-def disc_disc_push(centre, radius, other, other_radius):
-    """Penetration of a disc into another disc and the direction that separates them.
-
-    Returns:
-      depth (...,) >= 0, and normal (..., 2), the unit direction to move `centre` along.
-    """
-    rel = centre - other
-    dist = safe_norm(rel)
-    depth = jnp.maximum(radius + other_radius - dist, 0.0)
-    normal = rel / jnp.maximum(dist, _TINY)[..., None]
-    return depth, normal
-
-
-def disc_box_push(centre, radius, lo, hi):
-    """Penetration of a disc into an axis-aligned box; an empty box gives depth 0.
-
-    The disc centre is assumed outside the box (true for the small steps of this task), so the
-    closest point of the box gives the separating direction.
-    """
-    closest = jnp.clip(centre, lo, hi)
-    rel = centre - closest
-    dist = safe_norm(rel)
-    nonempty = jnp.all(hi > lo, axis=-1)
-    depth = jnp.where(nonempty, jnp.maximum(radius - dist, 0.0), 0.0)
-    normal = rel / jnp.maximum(dist, _TINY)[..., None]
-    return depth, normal
-
-
-def disc_arena_push(centre, radius):
-    """Penetration of discs into the four walls: (..., 2), (...,) -> depth (..., 4), normal (4, 2).
-
-    Walls in the order -x, +x, -y, +y; each normal points back into the arena.
-    """
-    x, y = centre[..., 0], centre[..., 1]
-    hx, hy = ARENA_HALF_EXTENT[0], ARENA_HALF_EXTENT[1]
-    depth = jnp.stack(
-        [radius - (x + hx), radius - (hx - x), radius - (y + hy), radius - (hy - y)], axis=-1
-    )
-    normal = jnp.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
-    return jnp.maximum(depth, 0.0), normal
