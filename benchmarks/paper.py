@@ -11,6 +11,7 @@ exists is skipped; a cell interrupted half-way resumes from its run folder's las
 """
 
 import argparse
+import fnmatch
 import json
 import os
 import time
@@ -62,6 +63,7 @@ OBSTACLE_SETS = ("2", "4", "gate")
 SECONDS_PER_TICK = {"dqn": 0.004, "ddqn": 0.004, "ddpg": 0.008, "td3": 0.008}
 # vmapped seeds share the program but not the arithmetic: cost grows almost linearly.
 SEED_COST = 0.85
+EVAL_EVERY_CHUNKS = 3  # 3 chunks of 2000 ticks
 
 
 def cell(part, algo, method, obstacles, robots=4, failures=False, extra=None):
@@ -91,7 +93,29 @@ def grid():
         for method in ("ic", "gk", "gsp"):
             cells.append(cell("table2", "td3", method, obstacles, robots=8, failures=True))
     cells.append(cell("beyond", "td3", "gsp", "2", extra={"gsp.mode": "mse"}))
+    # The paper's own reward beside the push reward the grid uses (only the reward differs).
+    for method in ("ic", "gsp"):
+        cells.append(cell("reward", "td3", method, "2", extra={"env.reward": "paper"}))
     return cells
+
+
+PARTS = ("table1", "gk", "table2", "beyond", "reward")
+
+
+def select(cells, patterns):
+    """Cells named by part ("table1") or by a shell pattern on the cell name ("*-td3-*-2-*"),
+    in the order the patterns are given (so the most wanted cells can be run first)."""
+    chosen = []
+    for pattern in patterns:
+        matched = [
+            c
+            for c in cells
+            if (c["part"] == pattern or fnmatch.fnmatchcase(c["name"], pattern)) and c not in chosen
+        ]
+        if not matched and pattern not in PARTS:
+            raise ValueError(f"{pattern!r} names no part ({', '.join(PARTS)}) and no cell")
+        chosen += matched
+    return chosen
 
 
 def estimate_seconds(c, ticks, seeds):
@@ -146,6 +170,9 @@ def run_cell(c, ticks, seeds, root=ROOT, runner=None):
             "--out",
             out,
             "--no-progress",
+            # Test success every EVAL_EVERY_CHUNKS chunks, for the time-to-learn curves.
+            "--set",
+            f"eval_every={EVAL_EVERY_CHUNKS}",
         ]
         if c["failures"]:
             argv.append("--failures")
@@ -157,6 +184,13 @@ def run_cell(c, ticks, seeds, root=ROOT, runner=None):
         raise RuntimeError(f"cell {c['name']} failed (exit code {code}); its folder is {out}")
     report = json.load(open(os.path.join(out, "eval.json")))
     config = json.load(open(os.path.join(out, "config.json")))
+    rows = [json.loads(line) for line in open(os.path.join(out, "metrics.jsonl"))]
+    # Greedy test success during training (every eval_every chunks): time-to-learn per seed.
+    curve = [
+        {"tick": r["tick"], "wall_s": r["wall_s"], "per_seed": r["eval_per_seed"]}
+        for r in rows
+        if "eval_per_seed" in r
+    ]
     record = {
         **c,
         "success_rate": report["success_rate"],
@@ -165,6 +199,7 @@ def run_cell(c, ticks, seeds, root=ROOT, runner=None):
         "episodes": report["episodes"],
         "scripted_success_rate": report.get("scripted_success_rate"),
         "train_wall_s": report.get("train_wall_s", time.time() - start),
+        "curve": curve,
         "command": "python -m jaxswarm.run " + " ".join(argv),
         "config": config,
         **environment_record(),
@@ -281,7 +316,9 @@ def render_results(results) -> str:
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("parts", nargs="*", default=["table1", "gk", "table2", "beyond"])
+    parser.add_argument(
+        "parts", nargs="*", default=list(PARTS), help="parts or cell-name patterns, run in order"
+    )
     parser.add_argument("--ticks", type=int, default=36_000, help="training ticks per cell")
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--list", action="store_true", help="list cells and the estimate")
@@ -290,7 +327,10 @@ def main(argv=None):
     args = parser.parse_args(argv)
     os.makedirs(args.root, exist_ok=True)
     if not args.report:
-        todo = [c for c in grid() if c["part"] in args.parts and not is_done(c, args.root)]
+        try:
+            todo = [c for c in select(grid(), args.parts) if not is_done(c, args.root)]
+        except ValueError as error:
+            parser.error(str(error))
         total = sum(estimate_seconds(c, args.ticks, args.seeds) for c in todo)
         print(
             f"{len(todo)} cells to run, estimated {total / 3600:.1f} h on the 2-core machine "

@@ -14,6 +14,9 @@ def fake_runner(calls, rate=0.5):
         json.dump(
             {"config": {}, "seeds": 3, "first_seed": 0}, open(os.path.join(out, "config.json"), "w")
         )
+        with open(os.path.join(out, "metrics.jsonl"), "w") as f:
+            f.write(json.dumps({"tick": 5, "wall_s": 1.0}) + "\n")
+            f.write(json.dumps({"tick": 10, "wall_s": 2.0, "eval_per_seed": [rate] * 3}) + "\n")
         json.dump(
             {
                 "success_rate": rate,
@@ -46,6 +49,7 @@ def test_finished_cells_are_skipped_and_half_written_ones_redone(tmp_path):
     record = paper.run_cell(c, 100, 3, root, runner=fake_runner(calls))
     assert paper.is_done(c, root) and record["success_rate"] == 0.5
     assert "--seeds" in calls[0]
+    assert record["curve"] == [{"tick": 10, "wall_s": 2.0, "per_seed": [0.5] * 3}]
     # a torn write (the JSON cut short) is not "done"
     with open(paper.cell_path(c, root), "w") as f:
         f.write('{"name": "x", "per_se')
