@@ -1,11 +1,30 @@
 """Looking inside trained policies: the GSP probe, robot roles, other swarm sizes."""
 
+import json
+import os
+
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from jaxswarm import evaluation
 from jaxswarm.envs import CollectiveTransport
+
+
+def load_run(folder):
+    """(trainer, carry stacked over seeds, seeds) from a `jaxswarm.run --out` folder."""
+    from jaxswarm import checkpoint
+    from jaxswarm.config import TrainConfig
+    from jaxswarm.train import make_train
+
+    with open(os.path.join(folder, "config.json")) as f:
+        saved = json.load(f)
+    config = checkpoint.config_from_dict(TrainConfig, saved["config"])
+    seeds = list(range(saved["first_seed"], saved["first_seed"] + saved["seeds"]))
+    trainer = make_train(config)
+    template = jax.jit(jax.vmap(trainer.init))(jax.vmap(jax.random.key)(np.asarray(seeds)))
+    carry = checkpoint.restore(os.path.join(folder, "checkpoints"), template)
+    return trainer, carry, seeds
 
 
 def gsp_probe(trainer, carry, num_points=400, amplitude=0.1):
@@ -101,4 +120,4 @@ def evaluate_with_robots(trainer, carry, num_robots, keys=None):
         return base_policy(obs, team.replace(broadcast=fit(team.broadcast)))
 
     keys = evaluation.test_keys() if keys is None else keys
-    return jax.jit(lambda k: evaluation.evaluate(env, params, policy, k))(keys)
+    return evaluation.evaluate(env, params, policy, keys)

@@ -29,9 +29,8 @@ def test_probe_feeds_each_slot_alone_and_all_together(gsp_run):
 @pytest.mark.parametrize("num_robots", [3, 6])
 def test_a_four_robot_policy_runs_with_other_swarm_sizes(gsp_run, num_robots):
     trainer, carry = gsp_run
-    result = analysis.evaluate_with_robots(
-        trainer, carry, num_robots, jax.random.split(jax.random.key(2), 2)
-    )
+    evaluate = jax.jit(lambda c, k: analysis.evaluate_with_robots(trainer, c, num_robots, k))
+    result = evaluate(carry, jax.random.split(jax.random.key(2), 2))
     assert result.robot_path.shape[-2] == num_robots
     assert np.all(np.isfinite(np.asarray(result.payload_path)))
 

@@ -1,0 +1,236 @@
+"""The paper's figures, and the analyses beyond its tables, from the grid's trained cells.
+
+    python -m benchmarks.paper --figures
+
+Reads finished cells' JSON and, for the probe, trajectories, roles and swarm-size transfer, their
+run folders' last checkpoints (benchmarks/results/paper/<cell>/, kept on the machine that trained
+them); writes docs/figures/*.png and benchmarks/results/paper_analysis.json, which the results
+document reads. Cells that have not been run are skipped, so this can be rerun as the grid fills.
+"""
+
+import json
+import os
+
+import jax
+import numpy as np
+
+from jaxswarm import analysis, evaluation, plots
+
+FIGURES = os.path.join("docs", "figures")
+ANALYSIS = os.path.join("benchmarks", "results", "paper_analysis.json")
+TRANSFER_SIZES = (3, 4, 5, 6, 8)
+# Trained cells the analyses read: TD3 on 2 cylinders (the paper's probe and roles), TD3-GSP on
+# the gate (its trajectories).
+IC_2 = "table1-td3-ic-2-n4"
+GSP_2 = "table1-td3-gsp-2-n4"
+GSP_GATE = "table1-td3-gsp-gate-n4"
+
+
+def evaluate_seeds(trainer, carry, num_robots=None, keys=None):
+    """EpisodeResult (seeds, episodes, ...) of every seed's greedy policy on the test layouts."""
+    num_robots = trainer.config.num_robots if num_robots is None else num_robots
+    keys = evaluation.test_keys() if keys is None else keys
+
+    def one_seed(c):
+        return analysis.evaluate_with_robots(trainer, c, num_robots, keys)
+
+    return jax.device_get(jax.jit(jax.vmap(one_seed))(carry))
+
+
+def _interval(rates):
+    mean, low, high = evaluation.success_interval(rates)
+    return {"per_seed": list(map(float, rates)), "success_rate": mean, "ci95": [low, high]}
+
+
+def transfer(trainer, carry, sizes=TRANSFER_SIZES):
+    """Success of a policy trained with N robots, run with each of `sizes` robots."""
+    return {
+        str(n): _interval(np.mean(evaluate_seeds(trainer, carry, n).success, axis=-1))
+        for n in sizes
+    }
+
+
+def roles(result, tick=300):
+    """counts (seeds, N): how often each robot is the one facing the goal at `tick`, per seed."""
+    seeds, num_robots = result.success.shape[0], result.robot_path.shape[-2]
+    tick = min(tick, result.robot_path.shape[2] - 1)  # short test episodes end earlier
+    counts = np.zeros((seeds, num_robots), int)
+    for s in range(seeds):
+        leader = analysis.goal_facing_robot(jax.tree.map(lambda x, s=s: x[s], result), tick)
+        counts[s] = np.bincount(leader, minlength=num_robots)
+    return counts
+
+
+def probe_impact(trainer, carry, seeds):
+    """Per seed, the spread (std over the sweep) of the prediction when one slot alone is fed:
+    the paper's reading of which robots' broadcasts move the prediction most."""
+    impact, probes = [], []
+    for i in range(len(seeds)):
+        probe = analysis.gsp_probe(trainer, jax.tree.map(lambda x, i=i: x[i], carry))
+        probes.append(probe)
+        impact.append(np.std(probe[2], axis=-1).tolist())
+    return impact, probes
+
+
+def save_roles_plot(path, counts_by_method, tick):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    methods = list(counts_by_method)
+    fig, axes = plt.subplots(1, len(methods), figsize=(4.5 * len(methods), 3.2), squeeze=False)
+    for ax, method in zip(axes[0], methods, strict=True):
+        counts = np.asarray(counts_by_method[method])
+        seeds, num_robots = counts.shape
+        width = 0.8 / seeds
+        for s in range(seeds):
+            ax.bar(np.arange(num_robots) + s * width, counts[s], width, label=f"seed {s}")
+        ax.set_xticks(np.arange(num_robots) + 0.4 - width / 2)
+        ax.set_xticklabels([f"robot {k}" for k in range(num_robots)])
+        ax.set_ylabel(f"test episodes leading at tick {tick}")
+        ax.set_title(method, fontsize=9)
+        ax.legend(fontsize=7)
+    fig.suptitle("which robot faces the goal (the paper saw one robot lead in every episode)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def save_curves_plot(path, records_by_label, title):
+    """Greedy test success against training ticks, mean over seeds with the seeds' range shaded."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    panels = list(records_by_label)
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.2), squeeze=False)
+    for ax, panel in zip(axes[0], panels, strict=True):
+        for label, record in records_by_label[panel].items():
+            curve = record.get("curve") or []
+            if not curve:
+                continue
+            ticks = np.array([p["tick"] for p in curve])
+            rates = 100 * np.array([p["per_seed"] for p in curve])
+            line = ax.plot(ticks, rates.mean(axis=1), label=label)[0]
+            ax.fill_between(
+                ticks,
+                rates.min(axis=1),
+                rates.max(axis=1),
+                alpha=0.15,
+                lw=0,
+                color=line.get_color(),
+            )
+        ax.set_ylim(-3, 103)
+        ax.set_xlabel("training ticks (32 environments each)")
+        ax.set_ylabel("test success (%)")
+        ax.set_title(panel, fontsize=9)
+        ax.legend(fontsize=7)
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _run_folder(root, name):
+    folder = os.path.join(root, name)
+    done = os.path.isfile(os.path.join(root, name + ".json"))
+    return folder if done and os.path.isdir(os.path.join(folder, "checkpoints")) else None
+
+
+def make_figures(results, root, figures=FIGURES, analysis_path=ANALYSIS, sizes=TRANSFER_SIZES):
+    """Writes every figure and analysis whose cells are finished; returns the analysis dict."""
+    from benchmarks.paper import ALGOS, OBSTACLE_SETS, cell
+
+    os.makedirs(figures, exist_ok=True)
+    try:
+        with open(analysis_path) as f:
+            report = json.load(f)
+    except (OSError, ValueError):
+        report = {}
+
+    # Learning curves need only the cell records.
+    td3_methods = {
+        f"obstacles {o}": {
+            m.upper(): results.get(cell("gk" if m == "gk" else "table1", "td3", m, o)["name"])
+            for m in ("ic", "gk", "gsp")
+        }
+        for o in OBSTACLE_SETS
+    }
+    td3_methods = {p: {k: v for k, v in d.items() if v} for p, d in td3_methods.items()}
+    td3_methods = {p: d for p, d in td3_methods.items() if d}
+    if td3_methods:
+        save_curves_plot(
+            os.path.join(figures, "curves_td3_ic_gk_gsp.png"),
+            td3_methods,
+            "TD3: IC, GK and GSP, 4 robots",
+        )
+    for o in OBSTACLE_SETS:
+        panel = {
+            f"{a.upper()}-{m.upper()}": results.get(cell("table1", a, m, o)["name"])
+            for a in ALGOS
+            for m in ("ic", "gsp")
+        }
+        by_algo = {
+            a.upper(): {
+                k.split("-")[1]: v for k, v in panel.items() if k.startswith(a.upper() + "-") and v
+            }
+            for a in ALGOS
+        }
+        by_algo = {a: d for a, d in by_algo.items() if d}
+        if by_algo:
+            save_curves_plot(
+                os.path.join(figures, f"curves_table1_{o}.png"),
+                by_algo,
+                f"Table I cells, obstacles {o}: IC against GSP per algorithm",
+            )
+
+    folder = _run_folder(root, GSP_2)
+    if folder:
+        trainer, carry, seeds = analysis.load_run(folder)
+        impact, probes = probe_impact(trainer, carry, seeds)
+        analysis.save_probe_plot(
+            os.path.join(figures, "gsp_probe.png"),
+            probes[0],
+            title=f"GSP probe, TD3-GSP on 2 cylinders, seed {seeds[0]}",
+        )
+        report["probe_impact"] = {"cell": GSP_2, "seeds": seeds, "per_seed": impact}
+        result = evaluate_seeds(trainer, carry)
+        report.setdefault("roles", {})["GSP"] = roles(result).tolist()
+        _save_trajectories(os.path.join(figures, "trajectories_2.png"), trainer, result, seeds)
+        report.setdefault("transfer", {})["TD3-GSP"] = transfer(trainer, carry, sizes)
+    folder = _run_folder(root, IC_2)
+    if folder:
+        trainer, carry, seeds = analysis.load_run(folder)
+        report.setdefault("roles", {})["IC"] = roles(evaluate_seeds(trainer, carry)).tolist()
+        report.setdefault("transfer", {})["TD3-IC"] = transfer(trainer, carry, sizes)
+    if report.get("roles"):
+        save_roles_plot(os.path.join(figures, "roles.png"), report["roles"], tick=300)
+    folder = _run_folder(root, GSP_GATE)
+    if folder:
+        trainer, carry, seeds = analysis.load_run(folder)
+        result = evaluate_seeds(trainer, carry)
+        _save_trajectories(os.path.join(figures, "trajectories_gate.png"), trainer, result, seeds)
+
+    os.makedirs(os.path.dirname(analysis_path), exist_ok=True)
+    tmp = analysis_path + ".tmp"
+    with open(tmp, "w") as f:
+        json.dump(report, f, indent=2)
+    os.replace(tmp, analysis_path)
+    return report
+
+
+def _save_trajectories(path, trainer, result, seeds):
+    config = trainer.config
+    params = trainer.env.check_params(config.env)
+    keys = evaluation.test_keys()
+    layouts = jax.vmap(lambda k: trainer.env.reset(k, params)[1].layout)(keys)
+    plots.save_trajectories(
+        path,
+        jax.tree.map(lambda x: x[0], result),
+        layouts,
+        params,
+        title=f"{config.algo.upper()}-{config.method.upper()}, obstacles {config.obstacles}, "
+        f"seed {seeds[0]}: first 4 test layouts, the aggregate's heading every 60 ticks",
+    )

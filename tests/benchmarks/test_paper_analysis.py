@@ -1,0 +1,55 @@
+"""The figures and analyses, from a real (tiny) trained cell run through the grid's own runner."""
+
+import json
+import os
+
+import pytest
+
+from benchmarks import paper, paper_analysis
+from jaxswarm.run import main as run_main
+
+TINY_SETS = {
+    "num_envs": 2,
+    "learning_starts": 10,
+    "env.max_steps": 40,
+    "td3.batch_size": 16,
+    "td3.buffer_size": 2000,
+    "td3.hidden": "[16, 16]",
+    "gsp.hidden": "[8, 8]",
+    "gsp.batch_size": 8,
+}
+
+
+def tiny_runner(argv):
+    for key, value in TINY_SETS.items():
+        argv = argv + ["--set", f"{key}={value}"]
+    return run_main(argv + ["--eval-episodes", "4"])
+
+
+@pytest.fixture(scope="module")
+def finished_gsp_cell(tmp_path_factory):
+    root = str(tmp_path_factory.mktemp("paper"))
+    c = {cell["name"]: cell for cell in paper.grid()}[paper_analysis.GSP_2]
+    record = paper.run_cell(c, 60, 2, root, runner=tiny_runner)
+    return root, record
+
+
+def test_figures_and_analyses_from_a_finished_cell(finished_gsp_cell, tmp_path):
+    root, record = finished_gsp_cell
+    assert len(record["curve"]) == 1 and len(record["curve"][0]["per_seed"]) == 2
+    figures, analysis_path = str(tmp_path / "figures"), str(tmp_path / "analysis.json")
+    report = paper_analysis.make_figures(
+        paper.load_results(root), root, figures, analysis_path, sizes=(5,)
+    )
+    for name in ("gsp_probe.png", "trajectories_2.png", "roles.png", "curves_td3_ic_gk_gsp.png"):
+        assert os.path.getsize(os.path.join(figures, name)) > 1000, name
+    assert not os.path.exists(os.path.join(figures, "trajectories_gate.png"))  # cell not run
+    assert json.load(open(analysis_path)) == report
+    transfer = report["transfer"]["TD3-GSP"]
+    assert sorted(transfer) == ["5"] and all(len(t["per_seed"]) == 2 for t in transfer.values())
+    # every test episode has exactly one leader, per seed
+    assert [sum(seed) for seed in report["roles"]["GSP"]] == [100, 100]
+    assert len(report["probe_impact"]["per_seed"][0]) == 4
+    text = paper.render_results(paper.load_results(root), report, [("roles.png", "roles")])
+    assert "| TD3-GSP |" in text and "5 robots" in text
+    assert "![roles](figures/roles.png)" in text
