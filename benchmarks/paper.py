@@ -16,6 +16,8 @@ import json
 import os
 import time
 
+import numpy as np
+
 from benchmarks.common import environment_record
 
 ROOT = os.path.join("benchmarks", "results", "paper")
@@ -328,6 +330,37 @@ def _beyond_section(results, analysis):
     return lines
 
 
+def _differences_section(results):
+    gaps = [
+        100 * record["success_rate"] - PAPER_TABLE1[(o, a, m)]
+        for (o, a, m) in PAPER_TABLE1
+        if (record := results.get(cell("table1", a, m, o)["name"]))
+    ]
+    lines = ["", "## Where we differ from the paper, and why we think so", ""]
+    if gaps:
+        lines += [
+            f"- Over the {len(gaps)} Table I cells run, our success is on average "
+            f"{np.mean(gaps):+.0f} points from the paper's (from {min(gaps):+.0f} to "
+            f"{max(gaps):+.0f}).",
+        ]
+    lines += [
+        "- Physics: ours is quasi-static (the wheels' velocities map to one rigid twist of the",
+        "  aggregate each tick, contacts push it out and it slides); ARGoS integrates dynamics",
+        "  with its own contact model. Turning and sliding along obstacles differ; absolute success",
+        "  rates are not expected to match, differences between methods are the comparison.",
+        "- Reward and budget: the grid uses the `push` reward with a time penalty and a wheel",
+        "  change bound of 1 cm/s per tick, 32 environments and 36 000 ticks per seed; the paper's",
+        "  reward did not learn within the budget (its section above). The paper does not state",
+        "  its training length.",
+        "- Seeds: each of our numbers is a mean over training seeds with a 95% Student-t interval;",
+        "  the paper reports one number per cell, so a difference of a few points is within what",
+        "  seed-to-seed variation alone produces here.",
+        "- The SPEC section 9 choices (authors' code against the paper's text) are in",
+        "  docs/FIDELITY.md, each with its config field.",
+    ]
+    return lines
+
+
 def _figures_section(figures):
     if not figures:
         return []
@@ -447,6 +480,7 @@ def render_results(results, analysis=None, figures=()) -> str:
                     f"{_compare(table2['gsp'], table2[other])} {other.upper()}."
                 )
     lines += _reward_section(results) + _beyond_section(results, analysis or {})
+    lines += _differences_section(results)
     lines += _figures_section(figures)
     lines += [
         "",
