@@ -346,8 +346,8 @@ def _differences_section(results):
     lines += [
         "- Physics: ours is quasi-static (the wheels' velocities map to one rigid twist of the",
         "  aggregate each tick, contacts push it out and it slides); ARGoS integrates dynamics",
-        "  with its own contact model. Turning and sliding along obstacles differ; absolute success",
-        "  rates are not expected to match, differences between methods are the comparison.",
+        "  with its own contact model. Turning and sliding along obstacles differ; absolute",
+        "  success rates are not expected to match: the differences between methods are the point.",
         "- Reward and budget: the grid uses the `push` reward with a time penalty and a wheel",
         "  change bound of 1 cm/s per tick, 32 environments and 36 000 ticks per seed; the paper's",
         "  reward did not learn within the budget (its section above). The paper does not state",
