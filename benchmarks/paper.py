@@ -235,6 +235,23 @@ def _fmt(record):
     return f"{100 * record['success_rate']:.0f} [{100 * low:.0f}, {100 * high:.0f}]"
 
 
+def _budget_lines(results):
+    """What the cells were trained with, and the one place they depart from the preset's default."""
+    if not results:
+        return ["No cell has been run yet.", ""]
+    ticks = sorted({r["config"]["config"]["total_ticks"] for r in results.values()})
+    seeds = sorted({len(r["per_seed"]) for r in results.values()})
+    hours = sum(r["train_wall_s"] for r in results.values()) / 3600
+    return [
+        f"Budget: {' or '.join(map(str, ticks))} training ticks of 32 environments per seed,",
+        f"{' or '.join(map(str, seeds))} seeds per cell; otherwise the fast preset's defaults. The",
+        "preset's default is 100 000 ticks; the grid uses fewer so that all its cells fit in about",
+        "8 hours of the 2-core machine (learning-rate annealing follows the shorter budget).",
+        f"{len(results)} of {len(grid())} cells have been run, {hours:.1f} h of training in all.",
+        "",
+    ]
+
+
 def _compare(a, b):
     """How cell a stands against cell b, by their 95% intervals over seeds."""
     if a["ci95"][0] > b["ci95"][1]:
@@ -401,6 +418,7 @@ def render_results(results, analysis=None, figures=()) -> str:
         "ARGoS's dynamics, and the fast preset departs from the paper where docs/FIDELITY.md says,",
         "so equal numbers are not expected; the comparisons between methods are the point.",
         "",
+        *_budget_lines(results),
         "## Table I: success with obstacles, 4 robots",
         "",
         "| obstacles | "

@@ -11,9 +11,8 @@ def fake_runner(calls, rate=0.5):
         calls.append(argv)
         out = argv[argv.index("--out") + 1]
         os.makedirs(os.path.join(out, "checkpoints"), exist_ok=True)
-        json.dump(
-            {"config": {}, "seeds": 3, "first_seed": 0}, open(os.path.join(out, "config.json"), "w")
-        )
+        config = {"config": {"total_ticks": 10}, "seeds": 3, "first_seed": 0}
+        json.dump(config, open(os.path.join(out, "config.json"), "w"))
         with open(os.path.join(out, "metrics.jsonl"), "w") as f:
             f.write(json.dumps({"tick": 5, "wall_s": 1.0}) + "\n")
             f.write(json.dumps({"tick": 10, "wall_s": 2.0, "eval_per_seed": [rate] * 3}) + "\n")
@@ -73,6 +72,7 @@ def test_results_document_from_fixture_json(tmp_path):
     assert "TD3, obstacles 2: GSP beats IC" in text
     assert "not run" in text  # cells without results say so
     assert "table1-td3-gsp-2-n4 | 3 | 12 |" in text
+    assert "Budget: 10 training ticks" in text and "2 of 36 cells have been run" in text
 
 
 def test_estimate_grows_with_seeds_and_robots():
