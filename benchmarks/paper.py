@@ -356,7 +356,7 @@ def _differences_section(results):
     lines = ["", "## Where we differ from the paper, and why we think so", ""]
     if gaps:
         lines += [
-            f"- Over the {len(gaps)} Table I cells run, our success is on average "
+            f"- Over the {len(gaps)} Table I cell(s) run, our success is on average "
             f"{np.mean(gaps):+.0f} points from the paper's (from {min(gaps):+.0f} to "
             f"{max(gaps):+.0f}).",
         ]

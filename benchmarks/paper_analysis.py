@@ -91,7 +91,9 @@ def save_roles_plot(path, counts_by_method, tick):
         ax.set_ylabel(f"test episodes leading at tick {tick}")
         ax.set_title(method, fontsize=9)
         ax.legend(fontsize=7)
-    fig.suptitle("which robot faces the goal (the paper saw one robot lead in every episode)")
+    fig.suptitle(
+        "which robot faces the goal\n(the paper saw one robot lead in every episode)", fontsize=9
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
