@@ -3,6 +3,8 @@
 import json
 import os
 
+import pytest
+
 from benchmarks import paper
 
 
@@ -80,3 +82,15 @@ def test_estimate_grows_with_seeds_and_robots():
     c8 = paper.cell("table2", "td3", "ic", "2", robots=8, failures=True)
     assert paper.estimate_seconds(c4, 1000, 3) > paper.estimate_seconds(c4, 1000, 1)
     assert paper.estimate_seconds(c8, 1000, 1) > paper.estimate_seconds(c4, 1000, 1)
+
+
+def test_cells_are_selected_by_part_or_pattern_in_the_order_given():
+    cells = paper.grid()
+    chosen = paper.select(cells, ["gk-*-2-*", "gk", "table1-td3-*-gate-*"])
+    names = [c["name"] for c in chosen]
+    assert names[0] == "gk-td3-gk-2-n4"  # the pattern first, then the rest of its part
+    assert sorted(names[1:3]) == ["gk-td3-gk-4-n4", "gk-td3-gk-gate-n4"]
+    assert names[3:] == ["table1-td3-ic-gate-n4", "table1-td3-gsp-gate-n4"]
+    assert len(set(names)) == len(names)
+    with pytest.raises(ValueError, match="names no part"):
+        paper.select(cells, ["table3"])
