@@ -344,6 +344,22 @@ def _beyond_section(results, analysis):
             lines.append(
                 f"- {method}: " + "; ".join(f"seed {s}: {counts[s]}" for s in range(len(counts)))
             )
+    shares = analysis.get("leader_share")
+    if shares:
+        lines += [
+            "",
+            "How fixed the roles are: at each tick, the share of running episodes led by the most",
+            "common leader, averaged over ticks (25% with 4 robots means no role at all, 100% one",
+            "robot always leads; the figure `roles.png` shows the shares over time):",
+            "",
+        ]
+        for method, data in shares.items():
+            values = []
+            for seed, share in zip(data["seeds"], data["per_seed"], strict=True):
+                share = np.asarray(share)
+                active = share.sum(axis=1) > 0
+                values.append(f"seed {seed}: {100 * share[active].max(axis=1).mean():.0f}%")
+            lines.append(f"- {method}: " + "; ".join(values))
     return lines
 
 

@@ -72,31 +72,37 @@ def probe_impact(trainer, carry, seeds):
     return impact, probes
 
 
-def save_roles_plot(path, counts_by_method, tick):
+def save_roles_plot(path, shares_by_method):
+    """Per method (seed 0): the share of running test episodes led by each robot, over ticks."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    methods = list(counts_by_method)
+    methods = list(shares_by_method)
     fig, axes = plt.subplots(1, len(methods), figsize=(4.5 * len(methods), 3.2), squeeze=False)
     for ax, method in zip(axes[0], methods, strict=True):
-        counts = np.asarray(counts_by_method[method])
-        seeds, num_robots = counts.shape
-        width = 0.8 / seeds
-        for s in range(seeds):
-            ax.bar(np.arange(num_robots) + s * width, counts[s], width, label=f"seed {s}")
-        ax.set_xticks(np.arange(num_robots) + 0.4 - width / 2)
-        ax.set_xticklabels([f"robot {k}" for k in range(num_robots)])
-        ax.set_ylabel(f"test episodes leading at tick {tick}")
-        ax.set_title(method, fontsize=9)
+        ticks = np.asarray(shares_by_method[method]["ticks"])
+        share = np.asarray(shares_by_method[method]["per_seed"][0])  # (K, N)
+        for k in range(share.shape[1]):
+            ax.plot(ticks, 100 * share[:, k], label=f"robot {k}")
+        ax.set_ylim(0, 100)
+        ax.set_xlabel("tick of the test episode")
+        ax.set_ylabel("episodes where it faces the goal (%)")
+        ax.set_title(f"{method}, seed {shares_by_method[method]['seeds'][0]}", fontsize=9)
         ax.legend(fontsize=7)
-    fig.suptitle(
-        "which robot faces the goal\n(the paper saw one robot lead in every episode)", fontsize=9
-    )
+    fig.suptitle("roles: which robot leads, over the 100 test episodes", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def _leader_shares(result, seeds):
+    per_seed = []
+    for s in range(len(seeds)):
+        ticks, share = analysis.leader_share(jax.tree.map(lambda x, s=s: x[s], result))
+        per_seed.append(share.tolist())
+    return {"ticks": ticks.tolist(), "seeds": seeds, "per_seed": per_seed}
 
 
 def save_curves_plot(path, records_by_label, title):
@@ -200,15 +206,18 @@ def make_figures(results, root, figures=FIGURES, analysis_path=ANALYSIS, sizes=T
         report["probe_impact"] = {"cell": GSP_2, "seeds": seeds, "per_seed": impact}
         result = evaluate_seeds(trainer, carry)
         report.setdefault("roles", {})["GSP"] = roles(result).tolist()
+        report.setdefault("leader_share", {})["GSP"] = _leader_shares(result, seeds)
         _save_trajectories(os.path.join(figures, "trajectories_2.png"), trainer, result, seeds)
         report.setdefault("transfer", {})["TD3-GSP"] = transfer(trainer, carry, sizes)
     folder = _run_folder(root, IC_2)
     if folder:
         trainer, carry, seeds = analysis.load_run(folder)
-        report.setdefault("roles", {})["IC"] = roles(evaluate_seeds(trainer, carry)).tolist()
+        result = evaluate_seeds(trainer, carry)
+        report.setdefault("roles", {})["IC"] = roles(result).tolist()
+        report.setdefault("leader_share", {})["IC"] = _leader_shares(result, seeds)
         report.setdefault("transfer", {})["TD3-IC"] = transfer(trainer, carry, sizes)
-    if report.get("roles"):
-        save_roles_plot(os.path.join(figures, "roles.png"), report["roles"], tick=300)
+    if report.get("leader_share"):
+        save_roles_plot(os.path.join(figures, "roles.png"), report["leader_share"])
     folder = _run_folder(root, GSP_GATE)
     if folder:
         trainer, carry, seeds = analysis.load_run(folder)

@@ -81,18 +81,37 @@ def save_probe_plot(path, probe, title=None):
     plt.close(fig)
 
 
-def goal_facing_robot(result, tick=300):
-    """(episodes,) index of the robot on the goal side of the ring at `tick` of each episode.
+def goal_facing_robots(result):
+    """(episodes, T) index of the robot on the goal side of the ring, every tick of every episode.
 
-    The paper saw the aggregate turn at the start so that one robot leads; this counts which.
+    The paper saw the aggregate turn at the start so that one robot leads; this says which, and
+    whether it stays the same robot as the episode goes on.
     """
     goal = np.array([4.5, 0.0])
-    robots = np.asarray(result.robot_path)[:, tick]  # (E, N, 2)
-    payload = np.asarray(result.payload_path)[:, tick]  # (E, 2)
+    robots = np.asarray(result.robot_path)  # (E, T, N, 2)
+    payload = np.asarray(result.payload_path)  # (E, T, 2)
     to_goal = goal - payload
-    to_goal /= np.linalg.norm(to_goal, axis=-1, keepdims=True)
-    along = np.einsum("enk,ek->en", robots - payload[:, None], to_goal)
+    to_goal /= np.maximum(np.linalg.norm(to_goal, axis=-1, keepdims=True), 1e-9)
+    along = np.einsum("etnk,etk->etn", robots - payload[..., None, :], to_goal)
     return np.argmax(along, axis=-1)
+
+
+def goal_facing_robot(result, tick=300):
+    """(episodes,) index of the robot on the goal side of the ring at `tick` of each episode."""
+    return goal_facing_robots(result)[:, tick]
+
+
+def leader_share(result, every=50):
+    """ticks (K,), share (K, N): of the episodes still running at each tick, the fraction whose
+    goal-facing robot is robot k (rows sum to 1 while any episode runs, else 0)."""
+    leaders = goal_facing_robots(result)  # (E, T)
+    num_robots = np.asarray(result.robot_path).shape[-2]
+    ticks = np.arange(0, leaders.shape[1], every)
+    running = ticks[None, :] < np.asarray(result.length)[:, None]  # (E, K)
+    onehot = leaders[:, ticks, None] == np.arange(num_robots)  # (E, K, N)
+    counts = np.sum(onehot & running[..., None], axis=0)
+    share = counts / np.maximum(np.sum(running, axis=0), 1)[:, None]
+    return ticks, share
 
 
 def evaluate_with_robots(trainer, carry, num_robots, keys=None):

@@ -49,7 +49,9 @@ def test_figures_and_analyses_from_a_finished_cell(finished_gsp_cell, tmp_path):
     assert sorted(transfer) == ["5"] and all(len(t["per_seed"]) == 2 for t in transfer.values())
     # every test episode has exactly one leader, per seed
     assert [sum(seed) for seed in report["roles"]["GSP"]] == [100, 100]
+    assert len(report["leader_share"]["GSP"]["per_seed"]) == 2
     assert len(report["probe_impact"]["per_seed"][0]) == 4
     text = paper.render_results(paper.load_results(root), report, [("roles.png", "roles")])
     assert "| TD3-GSP |" in text and "5 robots" in text
+    assert "- GSP: seed 0:" in text
     assert "![roles](figures/roles.png)" in text

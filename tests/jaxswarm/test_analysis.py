@@ -50,3 +50,19 @@ def test_goal_facing_robot_counts_the_leader():
     # robot 2 sits on the goal side (+x) of the payload
     result.robot_path = np.array([[[[-0.6, 0], [0, 0.6], [0.6, 0], [0, -0.6]]] * 2])
     assert analysis.goal_facing_robot(result, tick=1)[0] == 2
+
+
+def test_leader_share_counts_running_episodes_only():
+    class Result:
+        pass
+
+    result = Result()
+    result.payload_path = np.zeros((2, 4, 2))
+    east = [[0.6, 0], [0, 0.6], [-0.6, 0], [0, -0.6]]  # robot 0 faces the goal (+x)
+    north = [[0, 0.6], [0.6, 0], [0, -0.6], [-0.6, 0]]  # robot 1 does
+    result.robot_path = np.array([[east] * 4, [north] * 4])
+    result.length = np.array([4, 2])  # the second episode ends after 2 ticks
+    ticks, share = analysis.leader_share(result, every=1)
+    assert list(ticks) == [0, 1, 2, 3]
+    np.testing.assert_allclose(share[:2], [[0.5, 0.5, 0, 0]] * 2)
+    np.testing.assert_allclose(share[2:], [[1, 0, 0, 0]] * 2)
