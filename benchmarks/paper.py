@@ -344,6 +344,26 @@ def _beyond_section(results, analysis):
             lines.append(
                 f"- {method}: " + "; ".join(f"seed {s}: {counts[s]}" for s in range(len(counts)))
             )
+    failures = analysis.get("failures")
+    if failures:
+        total = sum(row["failures"] for rows in failures.values() for row in rows)
+        near = sum(row["within_1m"] for rows in failures.values() for row in rows)
+        lines += [
+            "",
+            "How the 2-cylinder TD3 cells fail: every failure is a timeout (episodes end only at",
+            f"the goal or the limit); {near} of {total} failed episodes ended within 1 m of the",
+            "goal circle (on the way but too slow; far from it means stuck or lost):",
+            "",
+            "| policy | seed | failures | ended within 1 m of the goal | median ticks, successes |",
+            "|---|---|---|---|---|",
+        ]
+        for name, rows in failures.items():
+            for row in rows:
+                median = row["median_success_ticks"]
+                lines.append(
+                    f"| {name} | {row['seed']} | {row['failures']} | {row['within_1m']} | "
+                    f"{'-' if median is None else f'{median:.0f}'} of {row['time_limit']} |"
+                )
     shares = analysis.get("leader_share")
     if shares:
         lines += [

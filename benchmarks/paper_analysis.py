@@ -97,6 +97,28 @@ def save_roles_plot(path, shares_by_method):
     plt.close(fig)
 
 
+def failure_summary(result, seeds, params):
+    """Per seed: failures, how many ended within 1 m of the goal circle, median length of a
+    success."""
+    rows = []
+    for s in range(len(seeds)):
+        one = jax.tree.map(lambda x, s=s: x[s], result)
+        outside = analysis.failure_distances(
+            one, tuple(np.asarray(params.goal)), params.goal_radius
+        )
+        lengths = np.asarray(one.length)[np.asarray(one.success)]
+        rows.append(
+            {
+                "seed": seeds[s],
+                "failures": int(outside.size),
+                "within_1m": int(np.sum(outside < 1.0)),
+                "median_success_ticks": float(np.median(lengths)) if lengths.size else None,
+                "time_limit": int(params.max_steps),
+            }
+        )
+    return rows
+
+
 def _leader_shares(result, seeds):
     per_seed = []
     for s in range(len(seeds)):
@@ -207,6 +229,9 @@ def make_figures(results, root, figures=FIGURES, analysis_path=ANALYSIS, sizes=T
         result = evaluate_seeds(trainer, carry)
         report.setdefault("roles", {})["GSP"] = roles(result).tolist()
         report.setdefault("leader_share", {})["GSP"] = _leader_shares(result, seeds)
+        report.setdefault("failures", {})["TD3-GSP"] = failure_summary(
+            result, seeds, trainer.env.check_params(trainer.config.env)
+        )
         _save_trajectories(os.path.join(figures, "trajectories_2.png"), trainer, result, seeds)
         report.setdefault("transfer", {})["TD3-GSP"] = transfer(trainer, carry, sizes)
     folder = _run_folder(root, IC_2)
@@ -215,6 +240,9 @@ def make_figures(results, root, figures=FIGURES, analysis_path=ANALYSIS, sizes=T
         result = evaluate_seeds(trainer, carry)
         report.setdefault("roles", {})["IC"] = roles(result).tolist()
         report.setdefault("leader_share", {})["IC"] = _leader_shares(result, seeds)
+        report.setdefault("failures", {})["TD3-IC"] = failure_summary(
+            result, seeds, trainer.env.check_params(trainer.config.env)
+        )
         report.setdefault("transfer", {})["TD3-IC"] = transfer(trainer, carry, sizes)
     if report.get("leader_share"):
         save_roles_plot(os.path.join(figures, "roles.png"), report["leader_share"])

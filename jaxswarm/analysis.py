@@ -114,6 +114,19 @@ def leader_share(result, every=50):
     return ticks, share
 
 
+def failure_distances(result, goal=(4.5, 0.0), goal_radius=2.0):
+    """(failures,) how far outside the goal circle (m) each failed episode's payload ended.
+
+    Every failure is a timeout (episodes end only at the goal or the time limit); a small
+    distance means the aggregate was on its way but too slow, a large one that it was stuck.
+    """
+    length = np.asarray(result.length)
+    path = np.asarray(result.payload_path)
+    final = path[np.arange(len(length)), np.maximum(length - 1, 0)]
+    outside = np.linalg.norm(final - np.asarray(goal), axis=-1) - goal_radius
+    return outside[~np.asarray(result.success)]
+
+
 def evaluate_with_robots(trainer, carry, num_robots, keys=None):
     """A policy trained with N robots, run on aggregates of `num_robots` (IC and GSP).
 

@@ -50,8 +50,10 @@ def test_figures_and_analyses_from_a_finished_cell(finished_gsp_cell, tmp_path):
     # every test episode has exactly one leader, per seed
     assert [sum(seed) for seed in report["roles"]["GSP"]] == [100, 100]
     assert len(report["leader_share"]["GSP"]["per_seed"]) == 2
+    assert [row["seed"] for row in report["failures"]["TD3-GSP"]] == [0, 1]
     assert len(report["probe_impact"]["per_seed"][0]) == 4
     text = paper.render_results(paper.load_results(root), report, [("roles.png", "roles")])
     assert "| TD3-GSP |" in text and "5 robots" in text
     assert "- GSP: seed 0:" in text
+    assert "| TD3-GSP | 0 |" in text
     assert "![roles](figures/roles.png)" in text

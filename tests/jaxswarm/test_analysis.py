@@ -66,3 +66,14 @@ def test_leader_share_counts_running_episodes_only():
     assert list(ticks) == [0, 1, 2, 3]
     np.testing.assert_allclose(share[:2], [[0.5, 0.5, 0, 0]] * 2)
     np.testing.assert_allclose(share[2:], [[1, 0, 0, 0]] * 2)
+
+
+def test_failure_distances_measure_from_the_goal_circle():
+    class Result:
+        pass
+
+    result = Result()
+    result.success = np.array([True, False, False])
+    result.length = np.array([2, 3, 3])
+    result.payload_path = np.array([[[4.5, 0]] * 3, [[0, 0]] * 3, [[4.5, 3.0]] * 3])
+    np.testing.assert_allclose(analysis.failure_distances(result), [2.5, 1.0])
