@@ -543,11 +543,17 @@ def render_results(results, analysis=None, figures=()) -> str:
         "| cell | seeds | training wall time (s) | command |",
         "|---|---|---|---|",
     ]
+    notes = []
     for name, record in sorted(results.items()):
+        mark = ""
+        if record.get("train_wall_note"):
+            notes.append(record["train_wall_note"])
+            mark = " " + "*" * len(notes)
         lines.append(
-            f"| {name} | {len(record['per_seed'])} | {record['train_wall_s']:.0f} | "
+            f"| {name} | {len(record['per_seed'])} | {record['train_wall_s']:.0f}{mark} | "
             f"`{record['command']}` |"
         )
+    lines += [""] + [f"{'*' * (i + 1)} {note}." for i, note in enumerate(notes)]
     return "\n".join(lines) + "\n"
 
 
