@@ -146,6 +146,18 @@ def write_atomically(path, record):
     os.replace(tmp, path)
 
 
+def training_wall_s(rows, last_session_s):
+    """Wall time of a run over all its sessions: `wall_s` in metrics.jsonl restarts at 0 when a
+    run resumes, so each session's last value is summed; the last session counts in full
+    (`last_session_s`, eval.json's figure, includes the final evaluation)."""
+    finished, previous = 0.0, 0.0
+    for row in rows:
+        if row["wall_s"] < previous:  # a resumed session began
+            finished += previous
+        previous = row["wall_s"]
+    return finished + last_session_s
+
+
 def run_cell(c, ticks, seeds, root=ROOT, runner=None):
     """Trains and evaluates one cell, then writes its JSON. `runner` is jaxswarm.run.main."""
     if runner is None:
@@ -187,6 +199,7 @@ def run_cell(c, ticks, seeds, root=ROOT, runner=None):
     report = json.load(open(os.path.join(out, "eval.json")))
     config = json.load(open(os.path.join(out, "config.json")))
     rows = [json.loads(line) for line in open(os.path.join(out, "metrics.jsonl"))]
+    wall_s = training_wall_s(rows, report.get("train_wall_s", time.time() - start))
     # Greedy test success during training (every eval_every chunks): time-to-learn per seed.
     curve = [
         {"tick": r["tick"], "wall_s": r["wall_s"], "per_seed": r["eval_per_seed"]}
@@ -200,7 +213,7 @@ def run_cell(c, ticks, seeds, root=ROOT, runner=None):
         "per_seed": report["per_seed"],
         "episodes": report["episodes"],
         "scripted_success_rate": report.get("scripted_success_rate"),
-        "train_wall_s": report.get("train_wall_s", time.time() - start),
+        "train_wall_s": wall_s,
         "curve": curve,
         "command": "python -m jaxswarm.run " + " ".join(argv),
         "config": config,

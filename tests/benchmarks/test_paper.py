@@ -94,3 +94,9 @@ def test_cells_are_selected_by_part_or_pattern_in_the_order_given():
     assert len(set(names)) == len(names)
     with pytest.raises(ValueError, match="names no part"):
         paper.select(cells, ["table3"])
+
+
+def test_training_time_adds_up_over_resumed_sessions():
+    rows = [{"wall_s": 10.0}, {"wall_s": 20.0}, {"wall_s": 5.0}, {"wall_s": 9.0}]
+    assert paper.training_wall_s(rows, 12.0) == 32.0  # 20 s, then a resumed session of 12 s
+    assert paper.training_wall_s(rows[:2], 21.0) == 21.0
