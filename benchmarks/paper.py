@@ -265,15 +265,15 @@ def _budget_lines(results):
     ]
 
 
-def _compare(a, b):
-    """How cell a stands against cell b, by their 95% intervals over seeds."""
+def _compare(a, b, a_name, b_name):
+    """'A beats B (a vs b)': how cell a stands against cell b, by their 95% intervals."""
     if a["ci95"][0] > b["ci95"][1]:
         word = "beats"
     elif a["ci95"][1] < b["ci95"][0]:
         word = "loses to"
     else:
         word = "is not separable from"
-    return f"{word} ({_fmt(a)} vs {_fmt(b)})"
+    return f"{a_name} {word} {b_name} ({_fmt(a)} vs {_fmt(b)})"
 
 
 def _scripted_rates(results):
@@ -315,7 +315,7 @@ def _beyond_section(results, analysis):
         f"| GSP by regression | {_fmt(mse)} |",
     ]
     if ddpg and mse:
-        lines += ["", f"Regression {_compare(mse, ddpg)} DDPG."]
+        lines += ["", f"{_compare(mse, ddpg, 'Regression', 'DDPG')}."]
     transfer = analysis.get("transfer", {})
     if transfer:
         sizes = sorted({int(n) for t in transfer.values() for n in t})
@@ -515,26 +515,53 @@ def render_results(results, analysis=None, figures=()) -> str:
             record = results.get(cell("table2", "td3", method, obstacles, 8, True)["name"])
             row.append(f"{_fmt(record)} / {PAPER_TABLE2[(obstacles, method)]}")
         lines.append("| " + " | ".join(row) + " |")
-    lines += ["", "## Claims, from our numbers", ""]
-    verdicts = []
+    lines += [
+        "",
+        "## Claims, from our numbers",
+        "",
+        "With 3 seeds a 95% interval is wide (the t quantile is 4.3), so most single pairs are",
+        "not separable; the pooled line after them compares the means over every pair run.",
+        "",
+    ]
+    verdicts, differences = [], []
     for obstacles in OBSTACLE_SETS:
         for algo in ALGOS:
             ic = results.get(cell("table1", algo, "ic", obstacles)["name"])
             gsp = results.get(cell("table1", algo, "gsp", obstacles)["name"])
             if ic and gsp:
-                better = gsp["ci95"][0] > ic["ci95"][1]
-                worse = gsp["ci95"][1] < ic["ci95"][0]
-                word = "beats" if better else ("loses to" if worse else "is not separable from")
                 verdicts.append(
-                    f"- {algo.upper()}, obstacles {obstacles}: GSP {word} IC "
-                    f"({_fmt(gsp)} vs {_fmt(ic)})."
+                    f"- {algo.upper()}, obstacles {obstacles}: {_compare(gsp, ic, 'GSP', 'IC')}."
                 )
+                differences.append(100 * (gsp["success_rate"] - ic["success_rate"]))
+    if differences:
+        wins = sum(d > 0 for d in differences)
+        verdicts.append(
+            f"- Pooled: GSP's mean is above IC's in {wins} of {len(differences)} pairs, by "
+            f"{np.mean(differences):+.0f} points on average (the paper: above in all 12)."
+        )
+    ic_cells = [r for r in results.values() if r["method"] == "ic" and r["part"] == "table1"]
+    if ic_cells:
+        rates = [100 * v for r in ic_cells for v in r["per_seed"].values()]
+        verdicts.append(
+            f"- IC alone learns the task: across the {len(ic_cells)} Table I IC cell(s) run, "
+            f"single seeds reached {min(rates):.0f}% to {max(rates):.0f}% (the scripted "
+            "controller's numbers are under Table I)."
+        )
+    for name, by_size in (analysis or {}).get("transfer", {}).items():
+        others = ", ".join(
+            f"{n}: {100 * t['success_rate']:.0f}%" for n, t in by_size.items() if n != "4"
+        )
+        if "4" in by_size:
+            verdicts.append(
+                f"- Other swarm sizes: the 4-robot {name} policy (2 cylinders, "
+                f"{100 * by_size['4']['success_rate']:.0f}% with 4 robots) runs with {others}."
+            )
     lines += verdicts or ["- No pair of IC and GSP cells has been run yet."]
     for obstacles in OBSTACLE_SETS:
         gk = results.get(cell("gk", "td3", "gk", obstacles)["name"])
         gsp = results.get(cell("table1", "td3", "gsp", obstacles)["name"])
         if gk and gsp:
-            lines.append(f"- TD3, obstacles {obstacles}: GSP {_compare(gsp, gk)} GK.")
+            lines.append(f"- TD3, obstacles {obstacles}: {_compare(gsp, gk, 'GSP', 'GK')}.")
     for obstacles in ("2", "4"):
         table2 = {
             m: results.get(cell("table2", "td3", m, obstacles, 8, True)["name"])
@@ -543,8 +570,8 @@ def render_results(results, analysis=None, figures=()) -> str:
         for other in ("ic", "gk"):
             if table2["gsp"] and table2[other]:
                 lines.append(
-                    f"- TD3, 8 robots with failures, obstacles {obstacles}: GSP "
-                    f"{_compare(table2['gsp'], table2[other])} {other.upper()}."
+                    f"- TD3, 8 robots with failures, obstacles {obstacles}: "
+                    f"{_compare(table2['gsp'], table2[other], 'GSP', other.upper())}."
                 )
     lines += _reward_section(results) + _beyond_section(results, analysis or {})
     lines += _differences_section(results)
