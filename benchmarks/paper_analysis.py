@@ -24,6 +24,8 @@ TRANSFER_SIZES = (3, 4, 5, 6, 8)
 IC_2 = "table1-td3-ic-2-n4"
 GSP_2 = "table1-td3-gsp-2-n4"
 GSP_GATE = "table1-td3-gsp-gate-n4"
+# The same colour for a method in every panel and figure, whichever cells have been run.
+METHOD_COLOURS = {"IC": "C0", "ic": "C0", "GSP": "C1", "gsp": "C1", "GK": "C2"}
 
 
 def evaluate_seeds(trainer, carry, num_robots=None, keys=None):
@@ -143,7 +145,9 @@ def save_curves_plot(path, records_by_label, title):
                 continue
             ticks = np.array([p["tick"] for p in curve])
             rates = 100 * np.array([p["per_seed"] for p in curve])
-            line = ax.plot(ticks, rates.mean(axis=1), label=label)[0]
+            line = ax.plot(ticks, rates.mean(axis=1), label=label, color=METHOD_COLOURS.get(label))[
+                0
+            ]
             ax.fill_between(
                 ticks,
                 rates.min(axis=1),
