@@ -580,6 +580,10 @@ def render_results(results, analysis=None, figures=()) -> str:
         "",
         "## Cells: time and command",
         "",
+        "To redo a cell, delete its JSON and run `python -m benchmarks.paper <cell name>`; the",
+        "command column is what that runs. Wall time covers training and the evaluations during",
+        "it, on the 2-core machine.",
+        "",
         "| cell | seeds | training wall time (s) | command |",
         "|---|---|---|---|",
     ]
