@@ -215,6 +215,8 @@ def run_cell(c, ticks, seeds, root=ROOT, runner=None):
         "scripted_success_rate": report.get("scripted_success_rate"),
         "train_wall_s": wall_s,
         "curve": curve,
+        # The gate's curriculum opening when training stopped (tests use env.gate_opening).
+        "final_gate_opening": rows[-1].get("gate_opening") if c["obstacles"] == "gate" else None,
         "command": "python -m jaxswarm.run " + " ".join(argv),
         "config": config,
         **environment_record(),
@@ -490,6 +492,16 @@ def render_results(results, analysis=None, figures=()) -> str:
         + ", ".join(f"obstacles {o}: {100 * r:.0f}%" for o, r in scripted.items())
         + ("." if scripted else "not yet recorded (it is evaluated with every cell)."),
     ]
+    openings = [
+        r["final_gate_opening"] for r in results.values() if r.get("final_gate_opening") is not None
+    ]
+    if openings:
+        lines += [
+            "",
+            "Gate cells are tested at the 4 m opening; within the budget the curriculum (0.5 m",
+            "narrower every 50 finished episodes from 9.7 m) reached "
+            f"{min(openings):.1f}-{max(openings):.1f} m when training stopped.",
+        ]
     lines += [
         "",
         "## GK against IC and GSP, TD3, 4 robots",
@@ -604,7 +616,9 @@ def render_results(results, analysis=None, figures=()) -> str:
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument(
-        "parts", nargs="*", default=list(PARTS), help="parts or cell-name patterns, run in order"
+        "parts",
+        nargs="*",
+        help="parts or cell-name patterns, run in order (default: every part)",
     )
     parser.add_argument("--ticks", type=int, default=36_000, help="training ticks per cell")
     parser.add_argument("--seeds", type=int, default=3)
@@ -616,9 +630,12 @@ def main(argv=None):
     parser.add_argument("--root", default=ROOT)
     args = parser.parse_args(argv)
     os.makedirs(args.root, exist_ok=True)
-    if not args.report:
+    # --report and --figures only read finished cells: they never start training.
+    if args.parts and (args.report or args.figures):
+        parser.error("--report and --figures take no parts: they never train")
+    if not (args.report or args.figures):
         try:
-            todo = [c for c in select(grid(), args.parts) if not is_done(c, args.root)]
+            todo = [c for c in select(grid(), args.parts or PARTS) if not is_done(c, args.root)]
         except ValueError as error:
             parser.error(str(error))
         total = sum(estimate_seconds(c, args.ticks, args.seeds) for c in todo)

@@ -100,3 +100,20 @@ def test_training_time_adds_up_over_resumed_sessions():
     rows = [{"wall_s": 10.0}, {"wall_s": 20.0}, {"wall_s": 5.0}, {"wall_s": 9.0}]
     assert paper.training_wall_s(rows, 12.0) == 32.0  # 20 s, then a resumed session of 12 s
     assert paper.training_wall_s(rows[:2], 21.0) == 21.0
+
+
+def test_report_and_figures_never_train(tmp_path, monkeypatch):
+    def no_training(*args, **kwargs):
+        raise AssertionError("a report must not train")
+
+    monkeypatch.setattr(paper, "run_cell", no_training)
+    monkeypatch.setattr(paper, "RESULTS_MD", str(tmp_path / "RESULTS.md"))
+    figures = []
+    monkeypatch.setattr(
+        "benchmarks.paper_analysis.make_figures", lambda results, root: figures.append(root)
+    )
+    paper.main(["--report", "--root", str(tmp_path)])
+    paper.main(["--figures", "--root", str(tmp_path)])
+    assert figures == [str(tmp_path)] and (tmp_path / "RESULTS.md").exists()
+    with pytest.raises(SystemExit):
+        paper.main(["--figures", "table1", "--root", str(tmp_path)])
