@@ -440,6 +440,7 @@ def _figures_section(figures):
 
 FIGURE_CAPTIONS = (
     ("curves_td3_ic_gk_gsp.png", "TD3 with IC, GK and GSP: test success during training"),
+    ("time_to_learn_2.png", "Time to learn: 2-cylinder cells, success against wall-clock"),
     ("curves_table1_2.png", "Table I, 2 cylinders: test success during training"),
     ("curves_table1_4.png", "Table I, 4 cylinders: test success during training"),
     ("curves_table1_gate.png", "Table I, gate: test success during training"),
@@ -594,7 +595,7 @@ def render_results(results, analysis=None, figures=()) -> str:
         "",
         "To redo a cell, delete its JSON and run `python -m benchmarks.paper <cell name>`; the",
         "command column is what that runs. Wall time covers training and the evaluations during",
-        "it, on the 2-core machine.",
+        "it, on the 2-core machine, often shared with other work (pessimistic, then).",
         "",
         "| cell | seeds | training wall time (s) | command |",
         "|---|---|---|---|",

@@ -129,6 +129,34 @@ def _leader_shares(result, seeds):
     return {"ticks": ticks.tolist(), "seeds": seeds, "per_seed": per_seed}
 
 
+def save_time_to_learn_plot(path, records_by_label, title):
+    """Greedy test success (mean over the cell's seeds) against the wall time of training them
+    together: the time a user waits, on the machine the cells ran on."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 3.6))
+    for label, record in records_by_label.items():
+        points = [p for p in record.get("curve") or [] if p["wall_s"] is not None]
+        if points:
+            minutes = [p["wall_s"] / 60 for p in points]
+            rates = [100 * np.mean(p["per_seed"]) for p in points]
+            ax.plot(minutes, rates, marker="o", ms=3, label=label)
+    ax.set_ylim(-3, 103)
+    seeds = sorted({len(r["per_seed"]) for r in records_by_label.values()})
+    ax.set_xlabel(
+        f"minutes of training ({' or '.join(map(str, seeds))} seeds together, 2 CPU cores)"
+    )
+    ax.set_ylabel("test success (%), mean of seeds")
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def save_curves_plot(path, records_by_label, title):
     """Greedy test success against training ticks, mean over seeds with the seeds' range shaded."""
     import matplotlib
@@ -219,6 +247,19 @@ def make_figures(results, root, figures=FIGURES, analysis_path=ANALYSIS, sizes=T
                 by_algo,
                 f"Table I cells, obstacles {o}: IC against GSP per algorithm",
             )
+
+    two = {
+        f"{a.upper()}-{m.upper()}": results.get(cell("table1", a, m, "2")["name"])
+        for a in ALGOS
+        for m in ("ic", "gsp")
+    }
+    two = {k: v for k, v in two.items() if v}
+    if two:
+        save_time_to_learn_plot(
+            os.path.join(figures, "time_to_learn_2.png"),
+            two,
+            "Table I cells, 2 cylinders: success against wall-clock",
+        )
 
     folder = _run_folder(root, GSP_2)
     if folder:

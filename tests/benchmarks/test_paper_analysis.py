@@ -41,7 +41,8 @@ def test_figures_and_analyses_from_a_finished_cell(finished_gsp_cell, tmp_path):
     report = paper_analysis.make_figures(
         paper.load_results(root), root, figures, analysis_path, sizes=(5,)
     )
-    for name in ("gsp_probe.png", "trajectories_2.png", "roles.png", "curves_td3_ic_gk_gsp.png"):
+    names = ("gsp_probe.png", "trajectories_2.png", "roles.png", "curves_td3_ic_gk_gsp.png")
+    for name in names + ("time_to_learn_2.png",):
         assert os.path.getsize(os.path.join(figures, name)) > 1000, name
     assert not os.path.exists(os.path.join(figures, "trajectories_gate.png"))  # cell not run
     assert json.load(open(analysis_path)) == report
