@@ -60,9 +60,9 @@ PAPER_TABLE2 = {
 }
 ALGOS = ("dqn", "ddqn", "ddpg", "td3")
 OBSTACLE_SETS = ("2", "4", "gate")
-# Seconds per training tick of one 32-environment seed on the 2-core CI machine, measured with
-# the fast preset (TD3-GSP: 60k ticks in ~600 s uncontended); DQN-sized updates are cheaper.
-SECONDS_PER_TICK = {"dqn": 0.004, "ddqn": 0.004, "ddpg": 0.008, "td3": 0.008}
+# Seconds per training tick of one 32-environment seed on the 2-core machine, from the grid's own
+# cells (3 seeds, 36k ticks: TD3 811 s, DQN 251 s, compile and evaluations included).
+SECONDS_PER_TICK = {"dqn": 0.002, "ddqn": 0.002, "ddpg": 0.007, "td3": 0.008}
 # vmapped seeds share the program but not the arithmetic: cost grows almost linearly.
 SEED_COST = 0.85
 EVAL_EVERY_CHUNKS = 3  # 3 chunks of 2000 ticks
