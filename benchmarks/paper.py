@@ -257,11 +257,19 @@ def _budget_lines(results):
     ticks = sorted({r["config"]["config"]["total_ticks"] for r in results.values()})
     seeds = sorted({len(r["per_seed"]) for r in results.values()})
     hours = sum(r["train_wall_s"] for r in results.values()) / 3600
+    from jaxswarm.config import fast_config
+
+    default = fast_config().total_ticks
+    same = ticks == [default]
     return [
         f"Budget: {' or '.join(map(str, ticks))} training ticks of 32 environments per seed,",
-        f"{' or '.join(map(str, seeds))} seeds per cell; otherwise the fast preset's defaults. The",
-        "preset's default is 100 000 ticks; the grid uses fewer so that all its cells fit in about",
-        "8 hours of the 2-core machine (learning-rate annealing follows the shorter budget).",
+        f"{' or '.join(map(str, seeds))} seeds per cell, "
+        + (
+            "and otherwise the fast preset's defaults (its budget included), chosen so that"
+            if same
+            else f"the fast preset's defaults otherwise (its budget is {default} ticks), so that"
+        ),
+        "the whole grid fits in about 8 hours of the 2-core machine.",
         f"{len(results)} of {len(grid())} cells have been run, {hours:.1f} h of training in all.",
         "",
     ]

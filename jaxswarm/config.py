@@ -152,7 +152,7 @@ def fast_config(**fields) -> TrainConfig:
     """
     base = TrainConfig(
         num_envs=32,
-        total_ticks=100_000,
+        total_ticks=36_000,
         lr_anneal=True,
         learning_starts=500,
         env=EnvParams(reward="push", max_wheel_delta=1.0, progress_scale=100.0, time_penalty=1.0),

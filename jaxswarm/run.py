@@ -1,6 +1,6 @@
 """Command line: train (or evaluate the scripted baseline) and write results.
 
-    python -m jaxswarm.run                       # TD3 + GSP on 2 cylinders, the fast preset
+    python -m jaxswarm.run                       # DQN + GSP on 2 cylinders, the fast preset
     python -m jaxswarm.run --algo ddqn --method ic --obstacles 4 --seeds 3
     python -m jaxswarm.run --preset paper --steps 20000
     python -m jaxswarm.run --set td3.gamma=0.995 --set env.max_wheel_delta=0.5
@@ -29,7 +29,8 @@ def build_parser():
     parser = argparse.ArgumentParser(
         prog="python -m jaxswarm.run", description=__doc__.splitlines()[0]
     )
-    parser.add_argument("--algo", default="td3", help="dqn, ddqn, ddpg, td3 or scripted")
+    # DQN by default: on this task it learns several times faster than TD3 (docs/RESULTS.md).
+    parser.add_argument("--algo", default="dqn", help="dqn (default), ddqn, ddpg, td3 or scripted")
     parser.add_argument("--method", default="gsp", help="ic, gk or gsp")
     parser.add_argument("--obstacles", default="2", help="0, 2, 4 or gate")
     parser.add_argument("--robots", type=int, default=4)
