@@ -158,6 +158,35 @@ def training_wall_s(rows, last_session_s):
     return finished + last_session_s
 
 
+def cell_argv(c, ticks, seeds, out):
+    """The `jaxswarm.run` arguments that train cell c from scratch."""
+    argv = [
+        "--algo",
+        c["algo"],
+        "--method",
+        c["method"],
+        "--obstacles",
+        c["obstacles"],
+        "--robots",
+        str(c["robots"]),
+        "--steps",
+        str(ticks),
+        "--seeds",
+        str(seeds),
+        "--out",
+        out,
+        "--no-progress",
+        # Test success every EVAL_EVERY_CHUNKS chunks, for the time-to-learn curves.
+        "--set",
+        f"eval_every={EVAL_EVERY_CHUNKS}",
+    ]
+    if c["failures"]:
+        argv.append("--failures")
+    for key, value in c["extra"].items():
+        argv += ["--set", f"{key}={value}"]
+    return argv
+
+
 def run_cell(c, ticks, seeds, root=ROOT, runner=None):
     """Trains and evaluates one cell, then writes its JSON. `runner` is jaxswarm.run.main."""
     if runner is None:
@@ -168,30 +197,7 @@ def run_cell(c, ticks, seeds, root=ROOT, runner=None):
     ):
         argv = ["--out", out, "--resume", "--no-progress"]
     else:
-        argv = [
-            "--algo",
-            c["algo"],
-            "--method",
-            c["method"],
-            "--obstacles",
-            c["obstacles"],
-            "--robots",
-            str(c["robots"]),
-            "--steps",
-            str(ticks),
-            "--seeds",
-            str(seeds),
-            "--out",
-            out,
-            "--no-progress",
-            # Test success every EVAL_EVERY_CHUNKS chunks, for the time-to-learn curves.
-            "--set",
-            f"eval_every={EVAL_EVERY_CHUNKS}",
-        ]
-        if c["failures"]:
-            argv.append("--failures")
-        for key, value in c["extra"].items():
-            argv += ["--set", f"{key}={value}"]
+        argv = cell_argv(c, ticks, seeds, out)
     start = time.time()
     code = runner(argv)
     if code != 0:
@@ -217,7 +223,9 @@ def run_cell(c, ticks, seeds, root=ROOT, runner=None):
         "curve": curve,
         # The gate's curriculum opening when training stopped (tests use env.gate_opening).
         "final_gate_opening": rows[-1].get("gate_opening") if c["obstacles"] == "gate" else None,
-        "command": "python -m jaxswarm.run " + " ".join(argv),
+        # The from-scratch command, also for a cell that was resumed to finish.
+        "command": "python -m jaxswarm.run "
+        + " ".join(cell_argv(c, config["config"]["total_ticks"], config["seeds"], out)),
         "config": config,
         **environment_record(),
     }
@@ -273,6 +281,16 @@ def _budget_lines(results):
         f"{len(results)} of {len(grid())} cells have been run, {hours:.1f} h of training in all.",
         "",
     ]
+
+
+def _command(record):
+    """The from-scratch command of a cell record (older records may hold a --resume one)."""
+    c = {k: record[k] for k in ("name", "part", "algo", "method", "obstacles", "robots")}
+    c.update(failures=record["failures"], extra=record["extra"])
+    config = record["config"]
+    ticks = config["config"].get("total_ticks", "?")
+    out = os.path.join(ROOT, record["name"])
+    return "python -m jaxswarm.run " + " ".join(cell_argv(c, ticks, config["seeds"], out))
 
 
 def _compare(a, b, a_name, b_name):
@@ -616,7 +634,7 @@ def render_results(results, analysis=None, figures=()) -> str:
             mark = " " + "*" * len(notes)
         lines.append(
             f"| {name} | {len(record['per_seed'])} | {record['train_wall_s']:.0f}{mark} | "
-            f"`{record['command']}` |"
+            f"`{_command(record)}` |"
         )
     lines += [""] + [f"{'*' * (i + 1)} {note}." for i, note in enumerate(notes)]
     return "\n".join(lines) + "\n"

@@ -58,6 +58,7 @@ def test_finished_cells_are_skipped_and_half_written_ones_redone(tmp_path):
     # and running it again resumes the run folder instead of starting over
     paper.run_cell(c, 100, 3, root, runner=fake_runner(calls))
     assert "--resume" in calls[1]
+    assert "--resume" not in paper.load_results(root)[c["name"]]["command"]
     assert paper.is_done(c, root)
 
 
