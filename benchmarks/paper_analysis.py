@@ -195,6 +195,18 @@ def save_curves_plot(path, records_by_label, title):
     plt.close(fig)
 
 
+def _policy_analyses(report, method, trainer, carry, seeds, sizes):
+    """Roles, how failures end and swarm-size transfer of one TD3 cell, into `report`; returns
+    its test EpisodeResult (seeds, episodes, ...)."""
+    result = evaluate_seeds(trainer, carry)
+    params = trainer.env.check_params(trainer.config.env)
+    report.setdefault("roles", {})[method] = roles(result).tolist()
+    report.setdefault("leader_share", {})[method] = _leader_shares(result, seeds)
+    report.setdefault("failures", {})[f"TD3-{method}"] = failure_summary(result, seeds, params)
+    report.setdefault("transfer", {})[f"TD3-{method}"] = transfer(trainer, carry, sizes)
+    return result
+
+
 def _run_folder(root, name):
     folder = os.path.join(root, name)
     done = os.path.isfile(os.path.join(root, name + ".json"))
@@ -271,24 +283,12 @@ def make_figures(results, root, figures=FIGURES, analysis_path=ANALYSIS, sizes=T
             title=f"GSP probe, TD3-GSP on 2 cylinders, seed {seeds[0]}",
         )
         report["probe_impact"] = {"cell": GSP_2, "seeds": seeds, "per_seed": impact}
-        result = evaluate_seeds(trainer, carry)
-        report.setdefault("roles", {})["GSP"] = roles(result).tolist()
-        report.setdefault("leader_share", {})["GSP"] = _leader_shares(result, seeds)
-        report.setdefault("failures", {})["TD3-GSP"] = failure_summary(
-            result, seeds, trainer.env.check_params(trainer.config.env)
-        )
+        result = _policy_analyses(report, "GSP", trainer, carry, seeds, sizes)
         _save_trajectories(os.path.join(figures, "trajectories_2.png"), trainer, result, seeds)
-        report.setdefault("transfer", {})["TD3-GSP"] = transfer(trainer, carry, sizes)
     folder = _run_folder(root, IC_2)
     if folder:
         trainer, carry, seeds = analysis.load_run(folder)
-        result = evaluate_seeds(trainer, carry)
-        report.setdefault("roles", {})["IC"] = roles(result).tolist()
-        report.setdefault("leader_share", {})["IC"] = _leader_shares(result, seeds)
-        report.setdefault("failures", {})["TD3-IC"] = failure_summary(
-            result, seeds, trainer.env.check_params(trainer.config.env)
-        )
-        report.setdefault("transfer", {})["TD3-IC"] = transfer(trainer, carry, sizes)
+        _policy_analyses(report, "IC", trainer, carry, seeds, sizes)
     if report.get("leader_share"):
         save_roles_plot(os.path.join(figures, "roles.png"), report["leader_share"])
     folder = _run_folder(root, GSP_GATE)
