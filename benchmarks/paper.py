@@ -102,6 +102,7 @@ def grid():
 
 
 PARTS = ("table1", "gk", "table2", "beyond", "reward")
+MAIN_PARTS = ("table1", "gk", "table2")
 
 
 def select(cells, patterns):
@@ -424,6 +425,44 @@ def _beyond_section(results, analysis):
     return lines
 
 
+def _curve_lines(results):
+    """Per algorithm, from the test-success curves: is the budget or the policy's swing the limit?"""
+    lines = []
+    for algo in ALGOS:
+        rises, gaps, cells = [], [], 0
+        for record in results.values():
+            curve = record.get("curve") or []
+            # The paper-reward and regression cells are other questions; they stay out.
+            if record["algo"] != algo or record["part"] not in MAIN_PARTS or len(curve) < 3:
+                continue
+            cells += 1
+            final = np.asarray(curve[-1]["per_seed"])
+            two_thirds = 2 * curve[-1]["tick"] / 3
+            earlier = min(curve[:-1], key=lambda point: abs(point["tick"] - two_thirds))
+            rises.extend(100 * (final - np.asarray(earlier["per_seed"])))
+            best = np.max([point["per_seed"] for point in curve], axis=0)
+            gaps.extend(100 * (best - final))
+        if cells:
+            lines.append(
+                f"- {algo.upper()} ({cells} cell(s)): the last third of training moved a seed's "
+                f"success by {np.mean(rises):+.0f} points on average; the final policy is "
+                f"{np.mean(gaps):.0f} points below the best point of its own curve."
+            )
+    if not lines:
+        return []
+    return [
+        "",
+        "## Budget or swing: what the learning curves say",
+        "",
+        "The curves are test success every 6 000 ticks, per seed. A large rise over the last third",
+        "means the budget holds the cell back; a large gap between the final policy and the best",
+        "point of its curve means the greedy policy swings from one evaluation to the next. (The",
+        "best point is chosen on the test layouts, so it is not a fair result to report.)",
+        "",
+        *lines,
+    ]
+
+
 def _differences_section(results):
     gaps = [
         100 * record["success_rate"] - PAPER_TABLE1[(o, a, m)]
@@ -614,7 +653,7 @@ def render_results(results, analysis=None, figures=()) -> str:
                     f"{_compare(table2['gsp'], table2[other], 'GSP', other.upper())}."
                 )
     lines += _reward_section(results) + _beyond_section(results, analysis or {})
-    lines += _differences_section(results)
+    lines += _curve_lines(results) + _differences_section(results)
     lines += _figures_section(figures)
     lines += [
         "",

@@ -118,3 +118,20 @@ def test_report_and_figures_never_train(tmp_path, monkeypatch):
     assert figures == [str(tmp_path)] and (tmp_path / "RESULTS.md").exists()
     with pytest.raises(SystemExit):
         paper.main(["--figures", "table1", "--root", str(tmp_path)])
+
+
+def test_curve_summary_separates_a_rising_cell_from_a_swinging_one():
+    def record(algo, points):
+        curve = [{"tick": 6000 * (i + 1), "wall_s": None, "per_seed": p} for i, p in enumerate(points)]
+        return {"algo": algo, "part": "table1", "curve": curve}
+
+    rising = record("td3", [[0.0, 0.0], [0.1, 0.2], [0.2, 0.4], [0.5, 0.7]])
+    swinging = record("dqn", [[0.2, 0.2], [0.9, 0.8], [0.5, 0.5], [0.6, 0.4]])
+    text = "\n".join(paper._curve_lines({"a": rising, "b": swinging}))
+    # TD3: final minus the point at 2/3 of 24 000 ticks (16 000 -> the 18 000 point): +30 points.
+    assert "TD3 (1 cell(s)): the last third of training moved a seed's success by +30" in text
+    assert "TD3" in text and "0 points below the best point" in text
+    # DQN: final - point at 18 000 = (0.1 - 0.1) / 2 = 0; best - final = (0.3 + 0.4) / 2 = 35.
+    assert "DQN (1 cell(s)): the last third of training moved a seed's success by +0" in text
+    assert "35 points below the best point" in text
+    assert paper._curve_lines({}) == []
