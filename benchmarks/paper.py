@@ -426,7 +426,7 @@ def _beyond_section(results, analysis):
 
 
 def _curve_lines(results):
-    """Per algorithm, from the test-success curves: is the budget or the policy's swing the limit?"""
+    """Per algorithm, from the test-success curves: does the budget or the swing limit it?"""
     lines = []
     for algo in ALGOS:
         rises, gaps, cells = [], [], 0

@@ -122,7 +122,9 @@ def test_report_and_figures_never_train(tmp_path, monkeypatch):
 
 def test_curve_summary_separates_a_rising_cell_from_a_swinging_one():
     def record(algo, points):
-        curve = [{"tick": 6000 * (i + 1), "wall_s": None, "per_seed": p} for i, p in enumerate(points)]
+        curve = [
+            {"tick": 6000 * (i + 1), "wall_s": None, "per_seed": p} for i, p in enumerate(points)
+        ]
         return {"algo": algo, "part": "table1", "curve": curve}
 
     rising = record("td3", [[0.0, 0.0], [0.1, 0.2], [0.2, 0.4], [0.5, 0.7]])

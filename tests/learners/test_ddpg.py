@@ -9,28 +9,14 @@ import pytest
 
 from jaxswarm.learners import Critic, DDPGConfig, Transition, make_ddpg, td3_config
 
+from .fitting import fit
+
 BOUND = 0.1
 SMALL_FIELDS = dict(
     hidden=(32, 32), actor_lr=1e-3, critic_lr=1e-3, tau=0.05, critic_weight_decay=0.0
 )
 SMALL = DDPGConfig(**SMALL_FIELDS)
 CONFIGS = {"ddpg": SMALL, "td3": td3_config(**SMALL_FIELDS)}
-
-
-def _fit(learner, batch: Transition, num_updates: int, seed: int = 0):
-    obs_dim = batch.obs.shape[-1]
-
-    @jax.jit
-    def run(key):
-        key_init, key_updates = jax.random.split(key)
-        state = learner.init(key_init, jnp.zeros(obs_dim), 1)
-        return jax.lax.scan(
-            lambda s, k: learner.update(k, s, batch),
-            state,
-            jax.random.split(key_updates, num_updates),
-        )
-
-    return run(jax.random.key(seed))
 
 
 def _one_step_batch(key, reward_fn, num=256, obs_dim=3):
@@ -123,7 +109,7 @@ def test_probe_reward_equals_action_saturates_at_bound(algo):
     # r = action[0]: the best action has action[0] = +bound
     batch = _one_step_batch(jax.random.key(0), lambda o, a: a[:, 0])
     learner = make_ddpg(CONFIGS[algo], obs_dim=3, action_dim=2, action_bound=BOUND)
-    state, _ = _fit(learner, batch, 700)
+    state, _ = fit(learner, batch, 700)
     a = learner.policy(state, batch.obs)
     assert np.all(np.asarray(a[:, 0]) > 0.9 * BOUND), np.asarray(a[:, 0]).min()
 
@@ -144,7 +130,7 @@ def test_probe_two_step_chain_gives_gamma(algo):
         terminated=jnp.concatenate([jnp.zeros(num, bool), jnp.ones(num, bool)]),
         num_steps=jnp.ones(2 * num, jnp.int32),
     )
-    state, _ = _fit(make_ddpg(config, obs_dim=2), batch, 800)
+    state, _ = fit(make_ddpg(config, obs_dim=2), batch, 800)
     critic = Critic(hidden=config.hidden)
     q = critic.apply(jax.tree.map(lambda x: x[0], state.params["critic"]), batch.obs, action)
     np.testing.assert_allclose(q[num:], 1.0, atol=0.05)

@@ -9,25 +9,9 @@ import pytest
 
 from jaxswarm.learners import DQNConfig, QNetwork, Transition, make_dqn
 
+from .fitting import fit
+
 SMALL = DQNConfig(hidden=(32, 32), lr=3e-3, target_update_every=20, gamma=0.5)
-
-
-def _fit(learner, batch: Transition, num_updates: int, seed: int = 0):
-    """Runs ``num_updates`` learning iterations on the same (small, full) batch."""
-    obs_dim = batch.obs.shape[-1]
-
-    @jax.jit
-    def run(key):
-        key_init, key_updates = jax.random.split(key)
-        state = learner.init(key_init, jnp.zeros(obs_dim), 1)
-
-        def body(state, key):
-            return learner.update(key, state, batch)
-
-        state, metrics = jax.lax.scan(body, state, jax.random.split(key_updates, num_updates))
-        return state, metrics
-
-    return run(jax.random.key(seed))
 
 
 def _q(config: DQNConfig, state, obs):
@@ -94,7 +78,7 @@ def test_probe_one_step_constant_reward():
     action = jnp.arange(36) % 9
     batch = _transitions(obs, action, 1.0, obs, True)
     config = SMALL
-    state, metrics = _fit(make_dqn(config, obs_dim=2), batch, 400)
+    state, metrics = fit(make_dqn(config, obs_dim=2), batch, 400)
     q_taken = _q(config, state, obs)[jnp.arange(36), action]
     np.testing.assert_allclose(q_taken, 1.0, atol=0.05)
     assert float(metrics["loss"][-1]) < 1e-3
@@ -114,7 +98,7 @@ def test_probe_two_step_chain_gives_gamma(double, num_steps):
     batch = batch.replace(num_steps=jnp.full(18, num_steps, jnp.int32))
     config = DQNConfig(hidden=(32, 32), lr=3e-3, target_update_every=20, gamma=0.5, double=double)
     learner = make_dqn(config, obs_dim=2)
-    state, _ = _fit(learner, batch, 800)
+    state, _ = fit(learner, batch, 800)
     q = _q(config, state, jnp.stack([s0, s1]))
     np.testing.assert_allclose(q[1], 1.0, atol=0.05)
     np.testing.assert_allclose(q[0], 0.5**num_steps, atol=0.05)
@@ -127,7 +111,7 @@ def test_truncation_bootstraps_but_termination_does_not():
     reward = jnp.concatenate([jnp.zeros(9), jnp.ones(9)])
     batch = _transitions(obs, jnp.tile(jnp.arange(9), 2), reward, jnp.tile(s1, (18, 1)), True)
     learner = make_dqn(SMALL, obs_dim=2)
-    state, _ = _fit(learner, batch, 400)
+    state, _ = fit(learner, batch, 400)
     np.testing.assert_allclose(_q(SMALL, state, s0[None])[0], 0.0, atol=0.05)
 
 
@@ -140,7 +124,7 @@ def test_probe_action_dependent_reward_gives_right_argmax():
     reward = (action == best).astype(jnp.float32)
     batch = _transitions(obs_rep, action, reward, obs_rep, True)
     learner = make_dqn(SMALL, obs_dim=2)
-    state, _ = _fit(learner, batch, 500)
+    state, _ = fit(learner, batch, 500)
     test_obs = jnp.array([[1.0, 0.3], [2.0, -1.0], [-1.0, 0.5], [-0.7, -0.2]])
     np.testing.assert_array_equal(learner.policy(state, test_obs), [2, 2, 6, 6])
 
