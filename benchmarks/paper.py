@@ -22,6 +22,13 @@ from benchmarks.common import environment_record
 
 ROOT = os.path.join("benchmarks", "results", "paper")
 RESULTS_MD = os.path.join("docs", "RESULTS.md")
+# Cells trained before a fix that changed what they measure, kept for comparison (never redone).
+SUPERSEDED = os.path.join("benchmarks", "results", "paper_superseded")
+SUPERSEDED_WHY = (
+    "trained before the fixes of 2026-12-14: TD3's actor learning rate stopped halfway through "
+    "its anneal (0.55 of the start, not 0.1), GK listed the others in index order rather than "
+    "counter-clockwise from each robot, and Table II's failure draw was not yet the paper's"
+)
 
 # SPEC section 6.
 PAPER_TABLE1 = {
@@ -248,7 +255,8 @@ def load_results(root=ROOT):
                 record = json.load(open(os.path.join(root, name)))
             except ValueError:
                 continue
-            results[record["name"]] = record
+            if isinstance(record, dict) and "name" in record:  # a cell, not another summary
+                results[record["name"]] = record
     return results
 
 
@@ -463,6 +471,25 @@ def _curve_lines(results):
     ]
 
 
+def _superseded_section(results, superseded):
+    """The numbers a fix replaced, beside the ones trained since (a before/after of the fix)."""
+    if not superseded:
+        return []
+    lines = [
+        "",
+        "## Superseded cells",
+        "",
+        f"Kept in `{SUPERSEDED}/`, {SUPERSEDED_WHY}. Each is redone by the grid under its",
+        "own name; the last column fills in as it is.",
+        "",
+        "| cell | before the fix | now |",
+        "|---|---|---|",
+    ]
+    for name, record in sorted(superseded.items()):
+        lines.append(f"| {name} | {_fmt(record)} | {_fmt(results.get(name))} |")
+    return lines
+
+
 def _differences_section(results):
     gaps = [
         100 * record["success_rate"] - PAPER_TABLE1[(o, a, m)]
@@ -524,7 +551,7 @@ def existing_figures(directory=FIGURES_DIR):
     return [(n, c) for n, c in FIGURE_CAPTIONS if os.path.isfile(os.path.join(directory, n))]
 
 
-def render_results(results, analysis=None, figures=()) -> str:
+def render_results(results, analysis=None, figures=(), superseded=None) -> str:
     """docs/RESULTS.md from the cell records (never typed by hand)."""
     lines = [
         "# Results: the paper's experiments, regenerated",
@@ -653,7 +680,8 @@ def render_results(results, analysis=None, figures=()) -> str:
                     f"{_compare(table2['gsp'], table2[other], 'GSP', other.upper())}."
                 )
     lines += _reward_section(results) + _beyond_section(results, analysis or {})
-    lines += _curve_lines(results) + _differences_section(results)
+    lines += _curve_lines(results) + _superseded_section(results, superseded)
+    lines += _differences_section(results)
     lines += _figures_section(figures)
     lines += [
         "",
@@ -735,7 +763,8 @@ def write_report(root):
     except (OSError, ValueError):
         analysis = {}
     os.makedirs(os.path.dirname(RESULTS_MD), exist_ok=True)
-    text = render_results(load_results(root), analysis, existing_figures())
+    superseded = load_results(SUPERSEDED) if root == ROOT else {}
+    text = render_results(load_results(root), analysis, existing_figures(), superseded)
     write_text_atomically(RESULTS_MD, text)
 
 

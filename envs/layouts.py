@@ -76,12 +76,15 @@ def no_gate(num_pieces=2):
 def sample_failure_ticks(key, num_robots, probability, max_fraction, max_tick):
     """Tick at which each robot fails, or NEVER.
 
-    Up to floor(max_fraction * N) distinct robots are candidates; each fails with `probability`
-    at a tick drawn uniformly from [0, max_tick].
+    As the paper draws them: each robot fails with `probability`, but never more than
+    floor(max_fraction * N) of them (a random subset of the drawn ones is kept when more are
+    drawn); each failure comes at a tick drawn uniformly from [0, max_tick].
     """
-    key_perm, key_fail, key_tick = jax.random.split(key, 3)
-    rank = jnp.argsort(jax.random.permutation(key_perm, num_robots))
-    is_candidate = rank < jnp.floor(max_fraction * num_robots)
-    fails = is_candidate & jax.random.bernoulli(key_fail, probability, (num_robots,))
+    key_fail, key_order, key_tick = jax.random.split(key, 3)
+    drawn = jax.random.bernoulli(key_fail, probability, (num_robots,))
+    # Rank the drawn robots in a random order (the others after them) and keep the first ones.
+    priority = jnp.where(drawn, jax.random.uniform(key_order, (num_robots,)), 2.0)
+    rank = jnp.argsort(jnp.argsort(priority))
+    fails = drawn & (rank < jnp.floor(max_fraction * num_robots))
     ticks = jax.random.randint(key_tick, (num_robots,), 0, max_tick + 1)
     return jnp.where(fails, ticks, NEVER).astype(jnp.int32)

@@ -2,7 +2,8 @@
 
 - "ic", implicit communication: nothing; robots feel each other only through the payload.
 - "gk", global knowledge: for every other robot j, (x_j, y_j, vx_j, vy_j) in the world frame,
-  positions / 15 m and velocities / 0.1 m/s; a failed robot's values are 0.
+  positions / 15 m and velocities / 0.1 m/s, the others taken counter-clockwise from the robot
+  itself; a failed robot's values are 0.
 - "gsp", global state prediction: the GSP network's predicted heading change (one value).
 """
 
@@ -22,8 +23,16 @@ def input_dim(method: str, num_robots: int) -> int:
 
 
 def _others(num_robots):
-    """(N, N-1) static indices: row i lists every robot but i, in order."""
-    return np.array([[j for j in range(num_robots) if j != i] for i in range(num_robots)])
+    """(N, N-1) static indices: row i lists the other robots counter-clockwise from i.
+
+    Robots grip the payload in index order counter-clockwise, so slot k is, for every robot,
+    the one k + 1 places on around the ring: with one shared policy, a slot means the same
+    neighbour to every robot (in index order, slot 0 would be robot 0's left neighbour but
+    robot 1's right one).
+    """
+    return np.array(
+        [[(i + k) % num_robots for k in range(1, num_robots)] for i in range(num_robots)]
+    )
 
 
 def gk_features(team: TeamView) -> jax.Array:

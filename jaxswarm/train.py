@@ -188,7 +188,9 @@ def make_train(config: TrainConfig) -> Trainer:
 
         # The transition's next input is the state reached, before any auto-reset.
         next_x = inputs(carry.gsp, info.final_obs, info.final_team)
-        stored = info.attached.reshape(num_actors)
+        # A robot's transition is kept when it grips at both ends of the tick: a failure is
+        # not the policy's doing, and a failed robot's blind observation is never acted on.
+        stored = (info.attached & info.final_team.attached).reshape(num_actors)
         if not config.store_terminal:
             stored = stored & ~jnp.repeat(terminated, num_robots)
         transitions = Transition(

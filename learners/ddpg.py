@@ -139,6 +139,19 @@ def _l2_kernels(params) -> jax.Array:
     return total
 
 
+def make_optimizers(config: DDPGConfig):
+    """(actor, critic) optimizers. The actor steps once per policy_delay critic updates and its
+    schedule counts only its own steps, so it anneals over that many: both learning rates reach
+    a tenth together at the end of ``lr_anneal_steps`` learning iterations."""
+    actor_steps = config.lr_anneal_steps
+    if actor_steps is not None:
+        actor_steps = -(-actor_steps // config.policy_delay)
+    return (
+        make_optimizer(config.actor_lr, config.max_grad_norm, actor_steps),
+        make_optimizer(config.critic_lr, config.max_grad_norm, config.lr_anneal_steps),
+    )
+
+
 def make_ddpg(
     config: DDPGConfig, obs_dim: int, action_dim: int = 2, action_bound: float = 0.1
 ) -> Learner:
@@ -156,8 +169,7 @@ def make_ddpg(
     actor = Actor(action_dim=action_dim, action_bound=action_bound, hidden=config.hidden)
     critic = Critic(hidden=config.hidden)
     num_critics = 2 if config.twin_critics else 1
-    actor_opt = make_optimizer(config.actor_lr, config.max_grad_norm, config.lr_anneal_steps)
-    critic_opt = make_optimizer(config.critic_lr, config.max_grad_norm, config.lr_anneal_steps)
+    actor_opt, critic_opt = make_optimizers(config)
     # Critic params carry a leading (num_critics,) axis on every leaf.
     critics_apply = jax.vmap(critic.apply, in_axes=(0, None, None))
 

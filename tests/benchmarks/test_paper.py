@@ -137,3 +137,18 @@ def test_curve_summary_separates_a_rising_cell_from_a_swinging_one():
     assert "DQN (1 cell(s)): the last third of training moved a seed's success by +0" in text
     assert "35 points below the best point" in text
     assert paper._curve_lines({}) == []
+
+
+def test_superseded_cells_stand_beside_their_redone_numbers(tmp_path):
+    old, new = str(tmp_path / "old"), str(tmp_path / "new")
+    c = {x["name"]: x for x in paper.grid()}["table1-td3-ic-2-n4"]
+    paper.run_cell(c, 10, 3, old, runner=fake_runner([], rate=0.5))
+    json.dump({"probe_impact": {}}, open(os.path.join(old, "paper_analysis.json"), "w"))
+    superseded = paper.load_results(old)  # the analysis summary beside the cells is no cell
+    assert list(superseded) == ["table1-td3-ic-2-n4"]
+    text = paper.render_results({}, superseded=superseded)
+    assert "| table1-td3-ic-2-n4 | 50 [40, 60] | not run |" in text
+    paper.run_cell(c, 10, 3, new, runner=fake_runner([], rate=0.9))
+    text = paper.render_results(paper.load_results(new), superseded=superseded)
+    assert "| table1-td3-ic-2-n4 | 50 [40, 60] | 90 [80, 100] |" in text
+    assert "Superseded" not in paper.render_results({})

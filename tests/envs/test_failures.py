@@ -1,5 +1,7 @@
 """Robot failures (resilience study): how many fail, when, and what a failed robot does."""
 
+import math
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -28,17 +30,37 @@ def fail_ticks(env):
     return on, off
 
 
-def test_failure_counts(fail_ticks):
+def _capped_binomial(n, p, cap):
+    """Probabilities of min(Binomial(n, p), cap) = 0..cap."""
+    pmf = [math.comb(n, k) * p**k * (1 - p) ** (n - k) for k in range(n + 1)]
+    return np.array(pmf[:cap] + [sum(pmf[cap:])])
+
+
+def test_failure_counts_are_the_papers_capped_binomial(fail_ticks):
+    # "each robot a 25% chance of failure up to the desired 75% of robot failures"
     on, off = fail_ticks
     count = np.sum(on != layouts.NEVER, axis=1)
     assert count.max() <= MAX_FAILING
-    # Binomial(6, 0.25): mean 1.5, standard deviation 1.06; 5 standard errors.
-    tolerance = 5 * np.sqrt(MAX_FAILING * 0.25 * 0.75 / NUM_RESETS)
-    assert abs(count.mean() - MAX_FAILING * 0.25) < tolerance, count.mean()
-    assert count.max() >= 4  # the tail is reached
+    expected = _capped_binomial(NUM_ROBOTS, 0.25, MAX_FAILING)  # mean 2.0
+    mean = expected @ np.arange(MAX_FAILING + 1)
+    sd = np.sqrt(expected @ (np.arange(MAX_FAILING + 1) - mean) ** 2)
+    assert abs(count.mean() - mean) < 5 * sd / np.sqrt(NUM_RESETS), count.mean()
+    assert count.max() >= 5  # the tail is reached
     assert np.all(off == layouts.NEVER)
-    # Every robot can fail: the candidates are drawn, not fixed.
-    assert np.all(np.any(on != layouts.NEVER, axis=0))
+    assert np.all(np.any(on != layouts.NEVER, axis=0))  # every robot can fail
+
+
+def test_failure_cap_keeps_a_random_subset():
+    # With a 90% chance each, 8 robots nearly always draw more than 6: the cap binds.
+    keys = jax.random.split(jax.random.key(1), 2000)
+    draw = jax.vmap(lambda k: layouts.sample_failure_ticks(k, NUM_ROBOTS, 0.9, 0.75, 2250))
+    failed = np.asarray(draw(keys)) != layouts.NEVER
+    count = failed.sum(axis=1)
+    assert count.max() == MAX_FAILING
+    assert np.mean(count == MAX_FAILING) > 0.9
+    # Which robots survive the cap is random: each robot fails in about 0.9 * (6/8 share).
+    share = failed.mean(axis=0)
+    assert np.all(np.abs(share - share.mean()) < 0.05), share
 
 
 def test_failure_ticks_uniform_on_their_range(fail_ticks):

@@ -108,6 +108,29 @@ def test_failed_robots_store_no_transitions():
     assert int(carry.replay.size) == 30 * 2 * 2
 
 
+def test_a_failing_robots_last_transition_is_not_stored():
+    # Failures at ticks 0..20 in a 30-tick run: a robot failing at tick f grips for ticks
+    # 0..f-1, so it stores the f-1 transitions whose both ends it gripped at.
+    config = tiny(
+        "dqn",
+        "ic",
+        **{
+            "num_robots": 8,
+            "env.failures": True,
+            "env.failure_probability": 1.0,
+            "env.failure_max_tick": 20,
+            "env.max_steps": 1000,
+        },
+    )
+    trainer = make_train(config)
+    carry = jax.jit(lambda k: trainer.run_chunk(trainer.init(k), 30))(jax.random.key(0))
+    assert int(carry.episodes) == 0  # no reset: the failure ticks below are the run's
+    fail_tick = np.asarray(carry.env_state.fail_tick)
+    expected = np.where(fail_tick > 30, 30, np.maximum(fail_tick - 1, 0))
+    assert np.any((fail_tick > 0) & (fail_tick <= 20))  # some failures come mid-run
+    assert int(carry.replay.size) == expected.sum()
+
+
 def test_greedy_evaluation_runs_and_reports_rates():
     trainer = make_train(tiny("td3", "gsp"))
     carry = jax.jit(trainer.init)(jax.random.key(0))

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from jaxswarm.learners import Critic, DDPGConfig, Transition, make_ddpg, td3_config
+from jaxswarm.learners.ddpg import make_optimizers
 
 from .fitting import fit
 
@@ -102,6 +103,28 @@ def test_policy_delay_and_twin_critics():
     # the Adam state of the actor only advanced once
     assert int(s2.opt_state["actor"][0].count) == 1
     assert int(s2.opt_state["critic"][0].count) == 2
+
+
+@pytest.mark.parametrize("algo", ["ddpg", "td3"])
+def test_both_learning_rates_finish_their_anneal_together(algo):
+    # TD3's actor steps once per two iterations; over the run both rates must reach a tenth.
+    iterations = 10
+    config = dataclasses.replace(CONFIGS[algo], lr_anneal_steps=iterations, actor_lr=1e-3)
+    actor_opt, critic_opt = make_optimizers(config)
+    params = jnp.zeros(3)
+    ones = jnp.ones(3)  # a constant gradient: Adam's direction is 1, so a step is the rate
+
+    def last_step(opt, steps):
+        state = opt.init(params)
+        for _ in range(steps):
+            update, state = opt.update(ones, state, params)
+        return -float(update[0])
+
+    actor_steps = iterations // config.policy_delay
+    np.testing.assert_allclose(last_step(actor_opt, actor_steps + 1), 0.1e-3, rtol=1e-3)
+    np.testing.assert_allclose(
+        last_step(critic_opt, iterations + 1), 0.1 * config.critic_lr, rtol=1e-3
+    )
 
 
 @pytest.mark.parametrize("algo", ["ddpg", "td3"])
