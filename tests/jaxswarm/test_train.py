@@ -90,20 +90,25 @@ def test_resume_from_checkpoint_equals_uninterrupted(tmp_path):
     assert leaves_equal(resumed, straight)
 
 
-def test_failed_robots_store_no_transitions():
+def _run_with_every_robot_failing(algo, method, failure_max_tick, ticks=30):
+    """A trained carry after `ticks` ticks of 8 robots that all draw a failure by that tick."""
     config = tiny(
-        "td3",
-        "gk",
+        algo,
+        method,
         **{
             "num_robots": 8,
             "env.failures": True,
             "env.failure_probability": 1.0,
-            "env.failure_max_tick": 0,
+            "env.failure_max_tick": failure_max_tick,
             "env.max_steps": 1000,
         },
     )
     trainer = make_train(config)
-    carry = jax.jit(lambda k: trainer.run_chunk(trainer.init(k), 30))(jax.random.key(0))
+    return jax.jit(lambda k: trainer.run_chunk(trainer.init(k), ticks))(jax.random.key(0))
+
+
+def test_failed_robots_store_no_transitions():
+    carry = _run_with_every_robot_failing("td3", "gk", failure_max_tick=0)
     # floor(0.75 * 8) = 6 robots fail at tick 0 in every env: 2 of 8 store, 30 ticks, 2 envs
     assert int(carry.replay.size) == 30 * 2 * 2
 
@@ -111,19 +116,7 @@ def test_failed_robots_store_no_transitions():
 def test_a_failing_robots_last_transition_is_not_stored():
     # Failures at ticks 0..20 in a 30-tick run: a robot failing at tick f grips for ticks
     # 0..f-1, so it stores the f-1 transitions whose both ends it gripped at.
-    config = tiny(
-        "dqn",
-        "ic",
-        **{
-            "num_robots": 8,
-            "env.failures": True,
-            "env.failure_probability": 1.0,
-            "env.failure_max_tick": 20,
-            "env.max_steps": 1000,
-        },
-    )
-    trainer = make_train(config)
-    carry = jax.jit(lambda k: trainer.run_chunk(trainer.init(k), 30))(jax.random.key(0))
+    carry = _run_with_every_robot_failing("dqn", "ic", failure_max_tick=20)
     assert int(carry.episodes) == 0  # no reset: the failure ticks below are the run's
     fail_tick = np.asarray(carry.env_state.fail_tick)
     expected = np.where(fail_tick > 30, 30, np.maximum(fail_tick - 1, 0))
