@@ -213,52 +213,74 @@ def _run_folder(root, name):
     return folder if done and os.path.isdir(os.path.join(folder, "checkpoints")) else None
 
 
-def make_figures(results, root, figures=FIGURES, analysis_path=ANALYSIS, sizes=TRANSFER_SIZES):
-    """Writes every figure and analysis whose cells are finished; returns the analysis dict."""
+def make_record_figures(results, figures=FIGURES):
+    """The learning-curve figures, drawn from the cell records alone (no checkpoint, no JAX):
+    cheap enough to redraw with every report, so they follow the grid as it fills."""
     from benchmarks.paper import ALGOS, OBSTACLE_SETS, cell
 
     os.makedirs(figures, exist_ok=True)
-    try:
-        with open(analysis_path) as f:
-            report = json.load(f)
-    except (OSError, ValueError):
-        report = {}
 
-    # Learning curves need only the cell records.
-    td3_methods = {
-        f"obstacles {o}": {
-            m.upper(): results.get(cell("gk" if m == "gk" else "table1", "td3", m, o)["name"])
-            for m in ("ic", "gk", "gsp")
-        }
-        for o in OBSTACLE_SETS
-    }
-    td3_methods = {p: {k: v for k, v in d.items() if v} for p, d in td3_methods.items()}
-    td3_methods = {p: d for p, d in td3_methods.items() if d}
-    if td3_methods:
-        save_curves_plot(
-            os.path.join(figures, "curves_td3_ic_gk_gsp.png"),
-            td3_methods,
+    def found(panels, min_lines):
+        """`panels` without the cells not yet run, and without the panels left with fewer than
+        `min_lines` curves (a comparison with one side missing is not drawn)."""
+        kept = {p: {k: v for k, v in d.items() if v} for p, d in panels.items()}
+        return {p: d for p, d in kept.items() if len(d) >= min_lines}
+
+    methods = ("ic", "gk", "gsp")
+    curve_figures = {
+        "curves_td3_ic_gk_gsp.png": (
             "TD3: IC, GK and GSP, 4 robots",
-        )
+            {
+                f"obstacles {o}": {
+                    m.upper(): results.get(
+                        cell("gk" if m == "gk" else "table1", "td3", m, o)["name"]
+                    )
+                    for m in methods
+                }
+                for o in OBSTACLE_SETS
+            },
+            1,
+        ),
+        "curves_table2.png": (
+            "Table II: TD3, 8 robots with failures",
+            {
+                f"obstacles {o}": {
+                    m.upper(): results.get(cell("table2", "td3", m, o, 8, True)["name"])
+                    for m in methods
+                }
+                for o in ("2", "4")
+            },
+            1,
+        ),
+        "curves_reward.png": (
+            "TD3, 2 cylinders: the paper's reward beside the push reward",
+            {
+                f"TD3-{m.upper()}": {
+                    "push reward": results.get(cell("table1", "td3", m, "2")["name"]),
+                    "paper reward": results.get(
+                        cell("reward", "td3", m, "2", extra={"env.reward": "paper"})["name"]
+                    ),
+                }
+                for m in ("ic", "gsp")
+            },
+            2,
+        ),
+    }
     for o in OBSTACLE_SETS:
-        panel = {
-            f"{a.upper()}-{m.upper()}": results.get(cell("table1", a, m, o)["name"])
-            for a in ALGOS
-            for m in ("ic", "gsp")
-        }
-        by_algo = {
-            a.upper(): {
-                k.split("-")[1]: v for k, v in panel.items() if k.startswith(a.upper() + "-") and v
-            }
-            for a in ALGOS
-        }
-        by_algo = {a: d for a, d in by_algo.items() if d}
-        if by_algo:
-            save_curves_plot(
-                os.path.join(figures, f"curves_table1_{o}.png"),
-                by_algo,
-                f"Table I cells, obstacles {o}: IC against GSP per algorithm",
-            )
+        curve_figures[f"curves_table1_{o}.png"] = (
+            f"Table I cells, obstacles {o}: IC against GSP per algorithm",
+            {
+                a.upper(): {
+                    m.upper(): results.get(cell("table1", a, m, o)["name"]) for m in ("ic", "gsp")
+                }
+                for a in ALGOS
+            },
+            1,
+        )
+    for name, (title, panels, min_lines) in curve_figures.items():
+        panels = found(panels, min_lines)
+        if panels:
+            save_curves_plot(os.path.join(figures, name), panels, title)
 
     two = {
         f"{a.upper()}-{m.upper()}": results.get(cell("table1", a, m, "2")["name"])
@@ -272,6 +294,16 @@ def make_figures(results, root, figures=FIGURES, analysis_path=ANALYSIS, sizes=T
             two,
             "Table I cells, 2 cylinders: success against wall-clock",
         )
+
+
+def make_figures(results, root, figures=FIGURES, analysis_path=ANALYSIS, sizes=TRANSFER_SIZES):
+    """Writes every figure and analysis whose cells are finished; returns the analysis dict."""
+    make_record_figures(results, figures)
+    try:
+        with open(analysis_path) as f:
+            report = json.load(f)
+    except (OSError, ValueError):
+        report = {}
 
     folder = _run_folder(root, GSP_2)
     if folder:

@@ -120,6 +120,27 @@ def test_report_and_figures_never_train(tmp_path, monkeypatch):
         paper.main(["--figures", "table1", "--root", str(tmp_path)])
 
 
+def test_every_report_redraws_the_learning_curves_of_the_cells_run(tmp_path, monkeypatch):
+    root, docs = tmp_path / "paper", tmp_path / "docs"
+    monkeypatch.setattr(paper, "RESULTS_MD", str(docs / "RESULTS.md"))
+    cells = {c["name"]: c for c in paper.grid()}
+
+    def run_and_report(name):
+        paper.run_cell(cells[name], 10, 3, str(root), runner=fake_runner([]))
+        paper.main(["--report", "--root", str(root)])
+        return sorted(os.listdir(docs / "figures")), (docs / "RESULTS.md").read_text()
+
+    drawn, text = run_and_report("table2-td3-gk-2-n8-fail")
+    assert drawn == ["curves_table2.png"]  # nothing for the cells not run
+    assert "(figures/curves_table2.png)" in text and "(figures/curves_table1_2.png)" not in text
+    # The reward comparison waits for both of its sides.
+    drawn, _ = run_and_report("reward-td3-ic-2-n4-rewardpaper")
+    assert "curves_reward.png" not in drawn
+    drawn, text = run_and_report("table1-td3-ic-2-n4")
+    assert "curves_reward.png" in drawn and "curves_table1_2.png" in drawn
+    assert "(figures/curves_reward.png)" in text
+
+
 def test_curve_summary_separates_a_rising_cell_from_a_swinging_one():
     def record(algo, points):
         curve = [
