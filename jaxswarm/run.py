@@ -232,7 +232,7 @@ def run_training(args, out):
             "chunk_s": time.time() - chunk_start,
             "episodes": episodes.tolist(),
             "train_success": float(np.sum(stats.successes) / max(np.sum(episodes), 1)),
-            "mean_reward": float(np.sum(stats.reward) / max(np.sum(stats.transitions), 1)),
+            "mean_reward": float(np.sum(stats.reward) / max(np.sum(stats.attached_ticks), 1)),
             "loss": float(np.sum(stats.loss) / max(np.sum(stats.updates), 1)),
             "gsp_mse": float(
                 np.sum(stats.gsp_loss) / max(np.sum(stats.updates), 1) * config.updates_per_tick

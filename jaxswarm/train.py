@@ -39,7 +39,9 @@ class ChunkStats:
     episodes: jax.Array  # () int32 episodes finished
     successes: jax.Array  # () int32 of which terminated at the goal
     reward: jax.Array  # () float32 sum of rewards of attached robots
-    transitions: jax.Array  # () int32 robot transitions stored
+    # () int32 ticks of attached robots: the reward sum's own count (stored transitions are
+    # fewer: a failing robot's last tick, and goal ticks when store_terminal is off)
+    attached_ticks: jax.Array
     loss: jax.Array  # () float32 sum of the learner's critic/TD loss over updates
     gsp_loss: jax.Array  # () float32 sum of GSP's prediction MSE (scaled label units) over updates
     updates: jax.Array  # () int32 learning iterations done
@@ -223,7 +225,7 @@ def make_train(config: TrainConfig) -> Trainer:
             episodes=stats.episodes + jnp.sum(done, dtype=jnp.int32),
             successes=stats.successes + jnp.sum(terminated, dtype=jnp.int32),
             reward=stats.reward + jnp.sum(reward * info.attached),
-            transitions=stats.transitions + jnp.sum(stored, dtype=jnp.int32),
+            attached_ticks=stats.attached_ticks + jnp.sum(info.attached, dtype=jnp.int32),
             loss=stats.loss + loss,
             gsp_loss=stats.gsp_loss + gsp_loss,
             updates=stats.updates + ready.astype(jnp.int32) * config.updates_per_tick,

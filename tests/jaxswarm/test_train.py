@@ -148,5 +148,9 @@ def test_terminal_transitions_can_be_dropped_as_the_authors_did():
     keep = make_train(tiny("ddqn", "ic", **{"env.goal_radius": 30.0}))
     drop = make_train(tiny("ddqn", "ic", **{"env.goal_radius": 30.0, "store_terminal": False}))
     run = lambda t: jax.jit(lambda k: t.run_chunk(t.init(k), 5))(jax.random.key(0))
-    assert int(run(keep).replay.size) == 5 * 2 * 4
-    assert int(run(drop).replay.size) == 0
+    kept, dropped = run(keep), run(drop)
+    assert int(kept.replay.size) == 5 * 2 * 4
+    assert int(dropped.replay.size) == 0
+    # The mean-reward statistic counts the robot-ticks its sum covers, stored or not.
+    assert int(kept.stats.attached_ticks) == int(dropped.stats.attached_ticks) == 5 * 2 * 4
+    assert float(kept.stats.reward) == float(dropped.stats.reward)
