@@ -24,6 +24,8 @@ ROOT = os.path.join("benchmarks", "results", "paper")
 RESULTS_MD = os.path.join("docs", "RESULTS.md")
 # Cells trained before a fix that changed what they measure, kept for comparison (never redone).
 SUPERSEDED = os.path.join("benchmarks", "results", "paper_superseded")
+# Cells run at a budget the grid no longer uses, kept as the reason it changed (Table II's).
+SHORT_BUDGET = os.path.join("benchmarks", "results", "paper_short_budget")
 SUPERSEDED_WHY = (
     "trained before the fixes of 2026-12-14: TD3's actor learning rate stopped halfway through "
     "its anneal (0.55 of the start, not 0.1), GK listed the others in index order rather than "
@@ -68,14 +70,19 @@ PAPER_TABLE2 = {
 ALGOS = ("dqn", "ddqn", "ddpg", "td3")
 OBSTACLE_SETS = ("2", "4", "gate")
 # Seconds per training tick of one 32-environment seed on the 2-core machine, from the grid's own
-# cells (3 seeds, 36k ticks: TD3 811 s, DQN 251 s, compile and evaluations included).
+# cells (3 seeds, 36k ticks: TD3 811 s, DQN 251 s, compile and evaluations included). 8 robots
+# cost no more than 4 (TD3-IC, 8 robots with failures: 703 s): the updates dominate, not the env.
 SECONDS_PER_TICK = {"dqn": 0.002, "ddqn": 0.002, "ddpg": 0.007, "td3": 0.008}
+# Table II's cells (8 robots, failures) train this many times the grid's budget: at the grid's
+# own budget TD3-IC learned too little there to compare methods (RESULTS.md, Table II).
+TABLE2_BUDGET = 2
 # vmapped seeds share the program but not the arithmetic: cost grows almost linearly.
 SEED_COST = 0.85
 EVAL_EVERY_CHUNKS = 3  # 3 chunks of 2000 ticks
 
 
-def cell(part, algo, method, obstacles, robots=4, failures=False, extra=None):
+def cell(part, algo, method, obstacles, robots=4, failures=False, extra=None, budget=1):
+    """One grid cell; `budget` multiplies the grid's training ticks for it."""
     name = f"{part}-{algo}-{method}-{obstacles}-n{robots}" + ("-fail" if failures else "")
     if extra:
         name += "-" + "-".join(f"{k.split('.')[-1]}{v}" for k, v in sorted(extra.items()))
@@ -88,6 +95,7 @@ def cell(part, algo, method, obstacles, robots=4, failures=False, extra=None):
         "robots": robots,
         "failures": failures,
         "extra": extra or {},
+        "budget": budget,
     }
 
 
@@ -100,12 +108,21 @@ def grid():
         cells.append(cell("gk", "td3", "gk", obstacles))
     for obstacles in ("2", "4"):
         for method in ("ic", "gk", "gsp"):
-            cells.append(cell("table2", "td3", method, obstacles, robots=8, failures=True))
+            cells.append(table2_cell(method, obstacles))
     cells.append(cell("beyond", "td3", "gsp", "2", extra={"gsp.mode": "mse"}))
     # The paper's own reward beside the push reward the grid uses (only the reward differs).
     for method in ("ic", "gsp"):
         cells.append(cell("reward", "td3", method, "2", extra={"env.reward": "paper"}))
     return cells
+
+
+def table2_cell(method, obstacles):
+    return cell("table2", "td3", method, obstacles, 8, True, budget=TABLE2_BUDGET)
+
+
+def cell_ticks(c, ticks):
+    """The training ticks of cell c when the grid's budget is `ticks`."""
+    return ticks * c.get("budget", 1)
 
 
 PARTS = ("table1", "gk", "table2", "beyond", "reward")
@@ -129,7 +146,7 @@ def select(cells, patterns):
 
 
 def estimate_seconds(c, ticks, seeds):
-    per_seed = SECONDS_PER_TICK[c["algo"]] * ticks * (2.0 if c["robots"] == 8 else 1.0)
+    per_seed = SECONDS_PER_TICK[c["algo"]] * cell_ticks(c, ticks)
     return per_seed * (1 + SEED_COST * (seeds - 1)) + 60.0  # + compile and evaluation
 
 
@@ -205,7 +222,7 @@ def run_cell(c, ticks, seeds, root=ROOT, runner=None):
     ):
         argv = ["--out", out, "--resume", "--no-progress"]
     else:
-        argv = cell_argv(c, ticks, seeds, out)
+        argv = cell_argv(c, cell_ticks(c, ticks), seeds, out)
     start = time.time()
     code = runner(argv)
     if code != 0:
@@ -271,7 +288,10 @@ def _budget_lines(results):
     """What the cells were trained with, and the one place they depart from the preset's default."""
     if not results:
         return ["No cell has been run yet.", ""]
-    ticks = sorted({r["config"]["config"]["total_ticks"] for r in results.values()})
+    # The grid's budget, each cell's ticks over its own multiple of it.
+    ticks = sorted(
+        {r["config"]["config"]["total_ticks"] // r.get("budget", 1) for r in results.values()}
+    )
     seeds = sorted({len(r["per_seed"]) for r in results.values()})
     hours = sum(r["train_wall_s"] for r in results.values()) / 3600
     from jaxswarm.config import fast_config
@@ -279,7 +299,8 @@ def _budget_lines(results):
     default = fast_config().total_ticks
     same = ticks == [default]
     return [
-        f"Budget: {' or '.join(map(str, ticks))} training ticks of 32 environments per seed,",
+        f"Budget: {' or '.join(map(str, ticks))} training ticks of 32 environments per seed "
+        f"({TABLE2_BUDGET} times that for Table II, which says why),",
         f"{' or '.join(map(str, seeds))} seeds per cell, "
         + (
             "and otherwise the fast preset's defaults (its budget included), chosen so that"
@@ -313,10 +334,12 @@ def _compare(a, b, a_name, b_name):
     return f"{a_name} {word} {b_name} ({_fmt(a)} vs {_fmt(b)})"
 
 
-def _scripted_rates(results):
+def _scripted_rates(results, robots=4):
+    """The scripted controller's success per obstacle set, as evaluated beside the cells of
+    `robots` robots (8-robot cells are Table II's, with failures)."""
     rates = {}
     for record in results.values():
-        if record.get("scripted_success_rate") is not None and record["robots"] == 4:
+        if record.get("scripted_success_rate") is not None and record["robots"] == robots:
             rates.setdefault(record["obstacles"], record["scripted_success_rate"])
     return {o: rates[o] for o in OBSTACLE_SETS if o in rates}
 
@@ -561,7 +584,21 @@ def existing_figures(directory=FIGURES_DIR):
     return [(n, c) for n, c in FIGURE_CAPTIONS if os.path.isfile(os.path.join(directory, n))]
 
 
-def render_results(results, analysis=None, figures=(), superseded=None) -> str:
+def _short_budget_lines(short_budget):
+    """Why Table II trains longer, from the cells that were run at the grid's own budget."""
+    lines = [f"These cells train {TABLE2_BUDGET} times the grid's budget."]
+    for name, record in sorted(short_budget.items()):
+        seeds = ", ".join(f"{100 * v:.0f}" for v in record["per_seed"].values())
+        lines.append(
+            f"At {record['config']['config']['total_ticks']} ticks, {name} reached "
+            f"{_fmt(record)} (seeds {seeds}%; the scripted controller "
+            f"{100 * record['scripted_success_rate']:.0f}%), too little learning to compare"
+            f" the methods by (kept in `{SHORT_BUDGET}/`)."
+        )
+    return [" ".join(lines), ""]
+
+
+def render_results(results, analysis=None, figures=(), superseded=None, short_budget=None) -> str:
     """docs/RESULTS.md from the cell records (never typed by hand)."""
     lines = [
         "# Results: the paper's experiments, regenerated",
@@ -622,15 +659,24 @@ def render_results(results, analysis=None, figures=(), superseded=None) -> str:
         "",
         "## Table II: TD3 with failures, 8 robots",
         "",
+        *_short_budget_lines(short_budget or {}),
         "| obstacles | TD3-IC | TD3-GK | TD3-GSP |",
         "|---|---|---|---|",
     ]
     for obstacles in ("2", "4"):
         row = [obstacles]
         for method in ("ic", "gk", "gsp"):
-            record = results.get(cell("table2", "td3", method, obstacles, 8, True)["name"])
+            record = results.get(table2_cell(method, obstacles)["name"])
             row.append(f"{_fmt(record)} / {PAPER_TABLE2[(obstacles, method)]}")
         lines.append("| " + " | ".join(row) + " |")
+    scripted = _scripted_rates({**(short_budget or {}), **results}, robots=8)
+    if scripted:
+        lines += [
+            "",
+            "Baseline, the scripted controller with 8 robots and the same failures: "
+            + ", ".join(f"obstacles {o}: {100 * r:.0f}%" for o, r in scripted.items())
+            + ".",
+        ]
     lines += [
         "",
         "## Claims, from our numbers",
@@ -679,10 +725,7 @@ def render_results(results, analysis=None, figures=(), superseded=None) -> str:
         if gk and gsp:
             lines.append(f"- TD3, obstacles {obstacles}: {_compare(gsp, gk, 'GSP', 'GK')}.")
     for obstacles in ("2", "4"):
-        table2 = {
-            m: results.get(cell("table2", "td3", m, obstacles, 8, True)["name"])
-            for m in ("ic", "gk", "gsp")
-        }
+        table2 = {m: results.get(table2_cell(m, obstacles)["name"]) for m in ("ic", "gk", "gsp")}
         for other in ("ic", "gk"):
             if table2["gsp"] and table2[other]:
                 lines.append(
@@ -746,7 +789,7 @@ def main(argv=None):
         total = sum(estimate_seconds(c, args.ticks, args.seeds) for c in todo)
         print(
             f"{len(todo)} cells to run, estimated {total / 3600:.1f} h on the 2-core machine "
-            f"({args.ticks} ticks x {args.seeds} seeds each)",
+            f"({args.ticks} ticks x {args.seeds} seeds each, Table II {TABLE2_BUDGET}x the ticks)",
             flush=True,
         )
         for c in todo:
@@ -777,7 +820,8 @@ def write_report(root):
     figures = os.path.join(os.path.dirname(RESULTS_MD), "figures")
     make_record_figures(results, figures)
     superseded = load_results(SUPERSEDED) if root == ROOT else {}
-    text = render_results(results, analysis, existing_figures(figures), superseded)
+    short_budget = load_results(SHORT_BUDGET) if root == ROOT else {}
+    text = render_results(results, analysis, existing_figures(figures), superseded, short_budget)
     write_text_atomically(RESULTS_MD, text)
 
 

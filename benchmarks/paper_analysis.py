@@ -216,7 +216,7 @@ def _run_folder(root, name):
 def make_record_figures(results, figures=FIGURES):
     """The learning-curve figures, drawn from the cell records alone (no checkpoint, no JAX):
     cheap enough to redraw with every report, so they follow the grid as it fills."""
-    from benchmarks.paper import ALGOS, OBSTACLE_SETS, cell
+    from benchmarks.paper import ALGOS, OBSTACLE_SETS, cell, table2_cell
 
     os.makedirs(figures, exist_ok=True)
 
@@ -245,8 +245,7 @@ def make_record_figures(results, figures=FIGURES):
             "Table II: TD3, 8 robots with failures",
             {
                 f"obstacles {o}": {
-                    m.upper(): results.get(cell("table2", "td3", m, o, 8, True)["name"])
-                    for m in methods
+                    m.upper(): results.get(table2_cell(m, o)["name"]) for m in methods
                 }
                 for o in ("2", "4")
             },

@@ -78,11 +78,14 @@ def test_results_document_from_fixture_json(tmp_path):
     assert "Budget: 10 training ticks" in text and "2 of 36 cells have been run" in text
 
 
-def test_estimate_grows_with_seeds_and_robots():
+def test_table2_cells_train_their_own_multiple_of_the_budget(tmp_path):
     c4 = paper.cell("table1", "td3", "ic", "2")
-    c8 = paper.cell("table2", "td3", "ic", "2", robots=8, failures=True)
+    c8 = paper.table2_cell("ic", "2")
     assert paper.estimate_seconds(c4, 1000, 3) > paper.estimate_seconds(c4, 1000, 1)
     assert paper.estimate_seconds(c8, 1000, 1) > paper.estimate_seconds(c4, 1000, 1)
+    calls = []
+    paper.run_cell(c8, 100, 3, str(tmp_path), runner=fake_runner(calls))
+    assert calls[0][calls[0].index("--steps") + 1] == str(100 * paper.TABLE2_BUDGET)
 
 
 def test_cells_are_selected_by_part_or_pattern_in_the_order_given():
@@ -139,6 +142,15 @@ def test_every_report_redraws_the_learning_curves_of_the_cells_run(tmp_path, mon
     drawn, text = run_and_report("table1-td3-ic-2-n4")
     assert "curves_reward.png" in drawn and "curves_table1_2.png" in drawn
     assert "(figures/curves_reward.png)" in text
+
+
+def test_table2_says_why_it_trains_longer_from_the_short_budget_cells(tmp_path):
+    short = str(tmp_path / "short")
+    paper.run_cell(paper.table2_cell("ic", "2"), 10, 3, short, runner=fake_runner([], rate=0.1))
+    text = paper.render_results({}, short_budget=paper.load_results(short))
+    table2 = text[text.index("## Table II") : text.index("## Claims")]
+    assert "At 10 ticks, table2-td3-ic-2-n8-fail reached 10 [0, 20] (seeds 10, 10, 10%" in table2
+    assert "scripted controller with 8 robots and the same failures: obstacles 2: 88%" in table2
 
 
 def test_curve_summary_separates_a_rising_cell_from_a_swinging_one():
