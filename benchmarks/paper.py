@@ -574,6 +574,7 @@ FIGURE_CAPTIONS = (
     ("trajectories_2.png", "TD3-GSP trajectories, 2 cylinders, heading strokes along them"),
     ("trajectories_gate.png", "TD3-GSP trajectories, gate"),
     ("roles.png", "Which robot faces the goal, per seed, IC and GSP"),
+    ("table2_failures.png", "Table II cells: test success against the number of failures"),
 )
 
 
@@ -582,6 +583,34 @@ FIGURES_DIR = os.path.join("docs", "figures")
 
 def existing_figures(directory=FIGURES_DIR):
     return [(n, c) for n, c in FIGURE_CAPTIONS if os.path.isfile(os.path.join(directory, n))]
+
+
+def _table2_failure_lines(by_obstacles):
+    """Table II's cells split by how many robots each test layout draws to fail."""
+    if not by_obstacles:
+        return []
+    methods = [m for m in ("IC", "GK", "GSP") if any(m in d for d in by_obstacles.values())]
+    lines = [
+        "",
+        "The same cells by the number of robots each test layout draws to fail (mean success of",
+        "the seeds, %; a failure tick can fall after the episode has ended, and the groups are",
+        "the layouts', the same for every method):",
+        "",
+        "| obstacles | robots drawn to fail | test layouts | " + " | ".join(methods) + " |",
+        "|---|---|---|" + "---|" * len(methods),
+    ]
+    for obstacles, by_method in sorted(by_obstacles.items()):
+        counts = sorted({k for groups in by_method.values() for k in groups}, key=int)
+        for k in counts:
+            layouts = next(g[k]["episodes"] for g in by_method.values() if k in g)
+            rates = [
+                f"{100 * np.mean(by_method[m][k]['per_seed']):.0f}"
+                if m in by_method and k in by_method[m]
+                else "not run"
+                for m in methods
+            ]
+            lines.append(f"| {obstacles} | {k} | {layouts} | " + " | ".join(rates) + " |")
+    return lines
 
 
 def _short_budget_lines(short_budget):
@@ -677,6 +706,7 @@ def render_results(results, analysis=None, figures=(), superseded=None, short_bu
             + ", ".join(f"obstacles {o}: {100 * r:.0f}%" for o, r in scripted.items())
             + ".",
         ]
+    lines += _table2_failure_lines((analysis or {}).get("table2_failures", {}))
     lines += [
         "",
         "## Claims, from our numbers",

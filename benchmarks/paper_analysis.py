@@ -121,6 +121,80 @@ def failure_summary(result, seeds, params):
     return rows
 
 
+def success_by_failures(result, fail_tick, never):
+    """Test success grouped by how many robots the layout draws to fail, per seed.
+
+    The draw belongs to the layout, not to the policy (failure ticks are uniform up to the
+    cap, so some fall after an episode has ended): the groups are the same for every policy.
+    -> {k: {"episodes", "per_seed"}} for each count k that occurs.
+    """
+    drawn = np.sum(np.asarray(fail_tick) != never, axis=-1)  # (episodes,)
+    success = np.asarray(result.success, dtype=float)  # (seeds, episodes)
+    return {
+        str(k): {
+            "episodes": int(np.sum(drawn == k)),
+            "per_seed": success[:, drawn == k].mean(axis=1).tolist(),
+        }
+        for k in np.unique(drawn)
+    }
+
+
+def save_failures_plot(path, by_obstacles):
+    """Per obstacle set: test success against the robots drawn to fail, a line per method."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    panels = list(by_obstacles)
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.5 * len(panels), 3.2), squeeze=False)
+    for ax, panel in zip(axes[0], panels, strict=True):
+        for method, groups in by_obstacles[panel].items():
+            counts = sorted(groups, key=int)
+            rates = [100 * np.mean(groups[k]["per_seed"]) for k in counts]
+            ax.plot(
+                [int(k) for k in counts],
+                rates,
+                marker="o",
+                label=method,
+                color=METHOD_COLOURS.get(method),
+            )
+        ax.set_ylim(-3, 103)
+        ax.set_xlabel("robots drawn to fail in the test layout")
+        ax.set_ylabel("test success (%), mean of seeds")
+        ax.set_title(f"obstacles {panel}", fontsize=9)
+        ax.legend(fontsize=7)
+    fig.suptitle("Table II cells: success against the number of failures, 8 robots", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def layout_fail_ticks(env, params, keys=None):
+    """(episodes, N) failure ticks of the test layouts, drawn at reset from each layout's key."""
+    keys = evaluation.test_keys() if keys is None else keys
+    return jax.vmap(lambda k: env.reset(k, params)[1].fail_tick)(keys)
+
+
+def _table2_failures(root, report):
+    """Success by number of failures for every finished Table II cell, into `report`."""
+    from benchmarks.paper import table2_cell
+    from jaxswarm.envs import layouts
+
+    for obstacles in ("2", "4"):
+        for method in ("ic", "gk", "gsp"):
+            folder = _run_folder(root, table2_cell(method, obstacles)["name"])
+            if folder is None:
+                continue
+            trainer, carry, seeds = analysis.load_run(folder)
+            params = trainer.env.check_params(trainer.config.env)
+            fail_tick = layout_fail_ticks(trainer.env, params)
+            groups = success_by_failures(evaluate_seeds(trainer, carry), fail_tick, layouts.NEVER)
+            report.setdefault("table2_failures", {}).setdefault(obstacles, {})[method.upper()] = (
+                groups
+            )
+
+
 def _leader_shares(result, seeds):
     per_seed = []
     for s in range(len(seeds)):
@@ -327,6 +401,9 @@ def make_figures(results, root, figures=FIGURES, analysis_path=ANALYSIS, sizes=T
         trainer, carry, seeds = analysis.load_run(folder)
         result = evaluate_seeds(trainer, carry)
         _save_trajectories(os.path.join(figures, "trajectories_gate.png"), trainer, result, seeds)
+    _table2_failures(root, report)
+    if report.get("table2_failures"):
+        save_failures_plot(os.path.join(figures, "table2_failures.png"), report["table2_failures"])
 
     os.makedirs(os.path.dirname(analysis_path), exist_ok=True)
     tmp = analysis_path + ".tmp"

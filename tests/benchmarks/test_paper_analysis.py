@@ -2,7 +2,9 @@
 
 import json
 import os
+import types
 
+import numpy as np
 import pytest
 
 from benchmarks import paper, paper_analysis
@@ -58,3 +60,34 @@ def test_figures_and_analyses_from_a_finished_cell(finished_gsp_cell, tmp_path):
     assert "- GSP: seed 0:" in text
     assert "| TD3-GSP | 0 |" in text
     assert "![roles](figures/roles.png)" in text
+
+
+def test_table2_success_is_split_by_the_failures_each_layout_draws(tmp_path):
+    never = 99
+    fail_tick = np.array([[never, never, never], [5, never, never], [7, 3, never], [1, never, 2]])
+    result = types.SimpleNamespace(
+        success=np.array([[1, 0, 1, 0], [1, 1, 0, 0]], bool)  # (seeds, episodes)
+    )
+    groups = paper_analysis.success_by_failures(result, fail_tick, never)
+    assert groups == {
+        "0": {"episodes": 1, "per_seed": [1.0, 1.0]},
+        "1": {"episodes": 1, "per_seed": [0.0, 1.0]},
+        "2": {"episodes": 2, "per_seed": [0.5, 0.0]},
+    }
+    by_obstacles = {"2": {"IC": groups, "GSP": groups}}
+    path = str(tmp_path / "failures.png")
+    paper_analysis.save_failures_plot(path, by_obstacles)
+    assert os.path.getsize(path) > 1000
+    text = paper.render_results({}, {"table2_failures": by_obstacles})
+    assert "| obstacles | robots drawn to fail | test layouts | IC | GSP |" in text
+    assert "| 2 | 2 | 2 | 25 | 25 |" in text
+
+
+def test_the_test_layouts_draw_the_papers_capped_failures():
+    from jaxswarm.envs import CollectiveTransport, layouts
+
+    env = CollectiveTransport(num_robots=8, obstacles="2")
+    params = env.default_params.replace(failures=True)
+    drawn = np.sum(np.asarray(paper_analysis.layout_fail_ticks(env, params)) != layouts.NEVER, -1)
+    assert drawn.shape == (100,) and drawn.max() <= 6  # floor(0.75 * 8)
+    assert 1.5 < drawn.mean() < 2.5  # min(Binomial(8, 0.25), 6) has mean 2.0
