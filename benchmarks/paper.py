@@ -126,7 +126,6 @@ def cell_ticks(c, ticks):
 
 
 PARTS = ("table1", "gk", "table2", "beyond", "reward")
-MAIN_PARTS = ("table1", "gk", "table2")
 
 
 def select(cells, patterns):
@@ -459,12 +458,15 @@ def _beyond_section(results, analysis):
 def _curve_lines(results):
     """Per algorithm, from the test-success curves: does the budget or the swing limit it?"""
     lines = []
-    for algo in ALGOS:
+    # Table II's cells train longer, with 8 robots: their own line.
+    groups = [(algo, ("table1", "gk"), algo.upper()) for algo in ALGOS]
+    groups.append(("td3", ("table2",), "TD3 in Table II (8 robots with failures)"))
+    for algo, parts, label in groups:
         rises, gaps, cells = [], [], 0
         for record in results.values():
             curve = record.get("curve") or []
             # The paper-reward and regression cells are other questions; they stay out.
-            if record["algo"] != algo or record["part"] not in MAIN_PARTS or len(curve) < 3:
+            if record["algo"] != algo or record["part"] not in parts or len(curve) < 3:
                 continue
             cells += 1
             final = np.asarray(curve[-1]["per_seed"])
@@ -475,7 +477,7 @@ def _curve_lines(results):
             gaps.extend(100 * (best - final))
         if cells:
             lines.append(
-                f"- {algo.upper()} ({cells} cell(s)): the last third of training moved a seed's "
+                f"- {label} ({cells} cell(s)): the last third of training moved a seed's "
                 f"success by {np.mean(rises):+.0f} points on average; the final policy is "
                 f"{np.mean(gaps):.0f} points below the best point of its own curve."
             )
@@ -532,7 +534,7 @@ def _differences_section(results):
         "  with its own contact model. Turning and sliding along obstacles differ; absolute",
         "  success rates are not expected to match: the differences between methods are the point.",
         "- Reward and budget: the grid uses the `push` reward with a time penalty and a wheel",
-        "  change bound of 1 cm/s per tick, 32 environments and 36 000 ticks per seed. For the",
+        "  change bound of 1 cm/s per tick, 32 environments per seed and the budget above. For the",
         "  paper's reward see its section above; in the learning check (benchmarks/README.md)",
         "  the whole paper preset with TD3 stayed at 0% over 60 000 ticks. The paper does not",
         "  state its training length.",

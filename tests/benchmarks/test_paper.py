@@ -154,15 +154,19 @@ def test_table2_says_why_it_trains_longer_from_the_short_budget_cells(tmp_path):
 
 
 def test_curve_summary_separates_a_rising_cell_from_a_swinging_one():
-    def record(algo, points):
+    def record(algo, points, part="table1"):
         curve = [
             {"tick": 6000 * (i + 1), "wall_s": None, "per_seed": p} for i, p in enumerate(points)
         ]
-        return {"algo": algo, "part": "table1", "curve": curve}
+        return {"algo": algo, "part": part, "curve": curve}
 
     rising = record("td3", [[0.0, 0.0], [0.1, 0.2], [0.2, 0.4], [0.5, 0.7]])
     swinging = record("dqn", [[0.2, 0.2], [0.9, 0.8], [0.5, 0.5], [0.6, 0.4]])
-    text = "\n".join(paper._curve_lines({"a": rising, "b": swinging}))
+    longer = record("td3", [[0.0, 0.0], [0.1, 0.1], [0.2, 0.2], [0.1, 0.1]], part="table2")
+    text = "\n".join(paper._curve_lines({"a": rising, "b": swinging, "c": longer}))
+    # Table II's longer 8-robot cells are summed apart from the 4-robot TD3 cells.
+    assert "TD3 in Table II (8 robots with failures) (1 cell(s)): the last third" in text
+    assert "success by -10 points" in text
     # TD3: final minus the point at 2/3 of 24 000 ticks (16 000 -> the 18 000 point): +30 points.
     assert "TD3 (1 cell(s)): the last third of training moved a seed's success by +30" in text
     assert "TD3" in text and "0 points below the best point" in text
