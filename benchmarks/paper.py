@@ -751,18 +751,26 @@ def render_results(results, analysis=None, figures=(), superseded=None, short_bu
                 f"{100 * by_size['4']['success_rate']:.0f}% with 4 robots) runs with {others}."
             )
     lines += verdicts or ["- No pair of IC and GSP cells has been run yet."]
+    # The paper's order with global information: GSP above GK above IC.
+    ordered = (("gsp", "ic"), ("gsp", "gk"), ("gk", "ic"))
     for obstacles in OBSTACLE_SETS:
-        gk = results.get(cell("gk", "td3", "gk", obstacles)["name"])
-        gsp = results.get(cell("table1", "td3", "gsp", obstacles)["name"])
-        if gk and gsp:
-            lines.append(f"- TD3, obstacles {obstacles}: {_compare(gsp, gk, 'GSP', 'GK')}.")
+        four = {
+            m: results.get(cell("gk" if m == "gk" else "table1", "td3", m, obstacles)["name"])
+            for m in ("ic", "gk", "gsp")
+        }
+        for a, b in ordered[1:]:
+            if four[a] and four[b]:
+                lines.append(
+                    f"- TD3, obstacles {obstacles}: "
+                    f"{_compare(four[a], four[b], a.upper(), b.upper())}."
+                )
     for obstacles in ("2", "4"):
         table2 = {m: results.get(table2_cell(m, obstacles)["name"]) for m in ("ic", "gk", "gsp")}
-        for other in ("ic", "gk"):
-            if table2["gsp"] and table2[other]:
+        for a, b in ordered:
+            if table2[a] and table2[b]:
                 lines.append(
                     f"- TD3, 8 robots with failures, obstacles {obstacles}: "
-                    f"{_compare(table2['gsp'], table2[other], 'GSP', other.upper())}."
+                    f"{_compare(table2[a], table2[b], a.upper(), b.upper())}."
                 )
     lines += _reward_section(results) + _beyond_section(results, analysis or {})
     lines += _curve_lines(results) + _superseded_section(results, superseded)

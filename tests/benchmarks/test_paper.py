@@ -153,6 +153,16 @@ def test_table2_says_why_it_trains_longer_from_the_short_budget_cells(tmp_path):
     assert "scripted controller with 8 robots and the same failures: obstacles 2: 88%" in table2
 
 
+def test_claims_compare_every_pair_of_the_papers_order_in_table2(tmp_path):
+    root = str(tmp_path)
+    for method, rate in (("ic", 0.1), ("gk", 0.5), ("gsp", 0.55)):
+        paper.run_cell(paper.table2_cell(method, "2"), 10, 3, root, runner=fake_runner([], rate))
+    text = paper.render_results(paper.load_results(root))
+    claims = "8 robots with failures, obstacles 2: "
+    assert claims + "GK beats IC (50 [40, 60] vs 10 [0, 20])" in text
+    assert claims + "GSP beats IC" in text and claims + "GSP is not separable from GK" in text
+
+
 def test_curve_summary_separates_a_rising_cell_from_a_swinging_one():
     def record(algo, points, part="table1"):
         curve = [
