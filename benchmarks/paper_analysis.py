@@ -259,6 +259,7 @@ def save_curves_plot(path, records_by_label, title):
                 color=line.get_color(),
             )
         ax.set_ylim(-3, 103)
+        ax.xaxis.set_major_formatter(lambda x, _: f"{x / 1000:g}k")
         ax.set_xlabel("training ticks (32 environments each)")
         ax.set_ylabel("test success (%)")
         ax.set_title(panel, fontsize=9)
