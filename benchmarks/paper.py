@@ -99,6 +99,15 @@ def cell(part, algo, method, obstacles, robots=4, failures=False, extra=None, bu
     }
 
 
+# TD3 trails DDPG most on 4 cylinders with IC (Table I); each ablation cell takes away one of
+# the three things TD3 adds to DDPG, to find which one costs it here.
+TD3_ABLATIONS = {
+    "policy delay 1": {"td3.policy_delay": 1},
+    "one critic": {"td3.twin_critics": False},
+    "no target smoothing": {"td3.target_smoothing": False},
+}
+
+
 def grid():
     cells = []
     for obstacles in OBSTACLE_SETS:
@@ -113,6 +122,7 @@ def grid():
     # The paper's own reward beside the push reward the grid uses (only the reward differs).
     for method in ("ic", "gsp"):
         cells.append(cell("reward", "td3", method, "2", extra={"env.reward": "paper"}))
+    cells += [cell("ablation", "td3", "ic", "4", extra=extra) for extra in TD3_ABLATIONS.values()]
     return cells
 
 
@@ -125,7 +135,7 @@ def cell_ticks(c, ticks):
     return ticks * c.get("budget", 1)
 
 
-PARTS = ("table1", "gk", "table2", "beyond", "reward")
+PARTS = ("table1", "gk", "table2", "beyond", "reward", "ablation")
 
 
 def select(cells, patterns):
@@ -375,6 +385,7 @@ def _beyond_section(results, analysis):
     ]
     if ddpg and mse:
         lines += ["", f"{_compare(mse, ddpg, 'Regression', 'DDPG')}."]
+    lines += _ablation_lines(results)
     transfer = analysis.get("transfer", {})
     if transfer:
         sizes = sorted({int(n) for t in transfer.values() for n in t})
@@ -452,6 +463,40 @@ def _beyond_section(results, analysis):
                 active = share.sum(axis=1) > 0
                 values.append(f"seed {seed}: {100 * share[active].max(axis=1).mean():.0f}%")
             lines.append(f"- {method}: " + "; ".join(values))
+    return lines
+
+
+def _ablation_lines(results):
+    """TD3 with one of its additions to DDPG taken away, between TD3 and DDPG."""
+    td3 = results.get(cell("table1", "td3", "ic", "4")["name"])
+    ddpg = results.get(cell("table1", "ddpg", "ic", "4")["name"])
+    rows = [("TD3 (twin critics, policy delay 2, target smoothing)", td3)]
+    rows += [
+        (f"TD3, {what}", results.get(cell("ablation", "td3", "ic", "4", extra=extra)["name"]))
+        for what, extra in TD3_ABLATIONS.items()
+    ]
+    rows.append(("DDPG (none of the three)", ddpg))
+    lines = [
+        "",
+        "Why TD3 trails DDPG here: TD3-IC on 4 cylinders (its largest gap in Table I) with one",
+        "of TD3's three additions to DDPG taken away at a time, everything else equal (policy",
+        "delay 1: the actor and targets step with every critic update, not every second; one",
+        "critic: no minimum over twin critics; no target smoothing: no noise on the target's",
+        "action):",
+        "",
+        "| IC, 4 cylinders | success |",
+        "|---|---|",
+        *(f"| {name} | {_fmt(record)} |" for name, record in rows),
+    ]
+    if td3:
+        compared = [
+            f"- {_compare(record, td3, name[len('TD3, ') :].capitalize(), 'TD3')}."
+            for name, record in rows[1:-1]
+            if record
+        ]
+        if ddpg:
+            compared.insert(0, f"- {_compare(td3, ddpg, 'TD3', 'DDPG')}.")
+        lines += [""] + compared if compared else []
     return lines
 
 
@@ -572,6 +617,7 @@ FIGURE_CAPTIONS = (
     ("curves_table1_gate.png", "Table I, gate: test success during training"),
     ("curves_table2.png", "Table II, TD3 with 8 robots and failures: test success during training"),
     ("curves_reward.png", "TD3 on 2 cylinders, the paper's reward beside the push reward"),
+    ("curves_ablation.png", "TD3-IC, 4 cylinders, one of TD3's additions taken away; and DDPG"),
     ("gsp_probe.png", "The GSP probe: sine sweeps into each robot's slot, alone and together"),
     ("trajectories_2.png", "TD3-GSP trajectories, 2 cylinders, heading strokes along them"),
     ("trajectories_gate.png", "TD3-GSP trajectories, gate"),

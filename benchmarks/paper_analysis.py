@@ -291,7 +291,7 @@ def _run_folder(root, name):
 def make_record_figures(results, figures=FIGURES):
     """The learning-curve figures, drawn from the cell records alone (no checkpoint, no JAX):
     cheap enough to redraw with every report, so they follow the grid as it fills."""
-    from benchmarks.paper import ALGOS, OBSTACLE_SETS, cell, table2_cell
+    from benchmarks.paper import ALGOS, OBSTACLE_SETS, TD3_ABLATIONS, cell, table2_cell
 
     os.makedirs(figures, exist_ok=True)
 
@@ -340,6 +340,15 @@ def make_record_figures(results, figures=FIGURES):
             2,
         ),
     }
+    ablation = {"TD3": results.get(cell("table1", "td3", "ic", "4")["name"])}
+    for label, extra in TD3_ABLATIONS.items():
+        ablation[label] = results.get(cell("ablation", "td3", "ic", "4", extra=extra)["name"])
+    ablation["DDPG"] = results.get(cell("table1", "ddpg", "ic", "4")["name"])
+    curve_figures["curves_ablation.png"] = (
+        "TD3-IC, 4 cylinders: one of TD3's additions to DDPG taken away",
+        {"IC, obstacles 4": ablation},
+        3,
+    )
     for o in OBSTACLE_SETS:
         curve_figures[f"curves_table1_{o}.png"] = (
             f"Table I cells, obstacles {o}: IC against GSP per algorithm",

@@ -5,7 +5,7 @@ import os
 
 import pytest
 
-from benchmarks import paper
+from benchmarks import paper, paper_analysis
 
 
 def fake_runner(calls, rate=0.5):
@@ -75,7 +75,7 @@ def test_results_document_from_fixture_json(tmp_path):
     assert "TD3, obstacles 2: GSP beats IC" in text
     assert "not run" in text  # cells without results say so
     assert "table1-td3-gsp-2-n4 | 3 | 12 |" in text
-    assert "Budget: 10 training ticks" in text and "2 of 36 cells have been run" in text
+    assert "Budget: 10 training ticks" in text and "2 of 39 cells have been run" in text
 
 
 def test_table2_cells_train_their_own_multiple_of_the_budget(tmp_path):
@@ -199,3 +199,28 @@ def test_superseded_cells_stand_beside_their_redone_numbers(tmp_path):
     text = paper.render_results(paper.load_results(new), superseded=superseded)
     assert "| table1-td3-ic-2-n4 | 50 [40, 60] | 90 [80, 100] |" in text
     assert "Superseded" not in paper.render_results({})
+
+
+def test_td3_ablation_stands_between_td3_and_ddpg(tmp_path):
+    root = str(tmp_path)
+    cells = {c["name"]: c for c in paper.grid()}
+    ablations = [c for c in paper.grid() if c["part"] == "ablation"]
+    assert [c["extra"] for c in ablations] == list(paper.TD3_ABLATIONS.values())
+    paper.run_cell(cells["table1-td3-ic-4-n4"], 10, 3, root, runner=fake_runner([], rate=0.3))
+    paper.run_cell(cells["table1-ddpg-ic-4-n4"], 10, 3, root, runner=fake_runner([], rate=0.8))
+    figures = tmp_path / "figures"
+    paper_analysis.make_record_figures(paper.load_results(root), str(figures))
+    assert "curves_ablation.png" not in os.listdir(figures)  # drawn once an ablation is run
+    paper.run_cell(ablations[0], 10, 3, root, runner=fake_runner([], rate=0.8))
+    paper_analysis.make_record_figures(paper.load_results(root), str(figures))
+    assert "curves_ablation.png" in os.listdir(figures)
+    calls = []
+    paper.run_cell(ablations[1], 10, 3, root, runner=fake_runner(calls, rate=0.35))
+    assert "td3.twin_critics=False" in calls[0]
+    text = paper.render_results(paper.load_results(root))
+    assert "| TD3 (twin critics, policy delay 2, target smoothing) | 30 [20, 40] |" in text
+    assert "| DDPG (none of the three) | 80 [70, 90] |" in text
+    assert "| TD3, no target smoothing | not run |" in text
+    assert "- Policy delay 1 beats TD3 (80 [70, 90] vs" in text
+    assert "- One critic is not separable from TD3" in text
+    assert "- TD3 loses to DDPG (30 [20, 40] vs 80 [70, 90])." in text
