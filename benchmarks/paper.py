@@ -488,16 +488,17 @@ def _ablation_lines(results):
         "|---|---|",
         *(f"| {name} | {_fmt(record)} |" for name, record in rows),
     ]
-    if td3:
-        compared = [
-            f"- {_compare(record, td3, name[len('TD3, ') :].capitalize(), 'TD3')}."
-            for name, record in rows[1:-1]
-            if record
-        ]
-        if ddpg:
-            compared.insert(0, f"- {_compare(td3, ddpg, 'TD3', 'DDPG')}.")
-        lines += [""] + compared if compared else []
-    return lines
+    if not (td3 and ddpg):
+        return lines
+    # Does taking one addition away lift TD3, and does it close the gap to DDPG?
+    compared = [f"- {_compare(td3, ddpg, 'TD3', 'DDPG')}."]
+    for name, record in rows[1:-1]:
+        if record:
+            label = name[len("TD3, ") :].capitalize()
+            compared.append(
+                f"- {_compare(record, td3, label, 'TD3')}; {_compare(record, ddpg, 'it', 'DDPG')}."
+            )
+    return lines + [""] + compared
 
 
 def _curve_lines(results):

@@ -222,5 +222,8 @@ def test_td3_ablation_stands_between_td3_and_ddpg(tmp_path):
     assert "| DDPG (none of the three) | 80 [70, 90] |" in text
     assert "| TD3, no target smoothing | not run |" in text
     assert "- Policy delay 1 beats TD3 (80 [70, 90] vs" in text
-    assert "- One critic is not separable from TD3" in text
+    assert (
+        "- One critic is not separable from TD3 (35 [25, 45] vs 30 [20, 40]); it loses to DDPG"
+        in text
+    )
     assert "- TD3 loses to DDPG (30 [20, 40] vs 80 [70, 90])." in text
