@@ -239,7 +239,9 @@ def save_curves_plot(path, records_by_label, title):
     import matplotlib.pyplot as plt
 
     panels = list(records_by_label)
-    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.2), squeeze=False)
+    # One panel gets more width than its share, for the figure's title and a legend of many lines.
+    width = max(4.2 * len(panels), 6.5)
+    fig, axes = plt.subplots(1, len(panels), figsize=(width, 3.2), squeeze=False)
     for ax, panel in zip(axes[0], panels, strict=True):
         for label, record in records_by_label[panel].items():
             curve = record.get("curve") or []
