@@ -126,6 +126,21 @@ def grid():
     return cells
 
 
+def gk_comparison_cell(method, obstacles):
+    """The GK comparison's TD3 cell: GK has its own part, IC and GSP are Table I's cells."""
+    return cell("gk" if method == "gk" else "table1", "td3", method, obstacles)
+
+
+def ablation_records(results):
+    """(label, record or None) from TD3 through each ablation to DDPG, all IC on 4 cylinders."""
+    rows = [("TD3", results.get(cell("table1", "td3", "ic", "4")["name"]))]
+    rows += [
+        (label, results.get(cell("ablation", "td3", "ic", "4", extra=extra)["name"]))
+        for label, extra in TD3_ABLATIONS.items()
+    ]
+    return rows + [("DDPG", results.get(cell("table1", "ddpg", "ic", "4")["name"]))]
+
+
 def table2_cell(method, obstacles):
     return cell("table2", "td3", method, obstacles, 8, True, budget=TABLE2_BUDGET)
 
@@ -468,14 +483,13 @@ def _beyond_section(results, analysis):
 
 def _ablation_lines(results):
     """TD3 with one of its additions to DDPG taken away, between TD3 and DDPG."""
-    td3 = results.get(cell("table1", "td3", "ic", "4")["name"])
-    ddpg = results.get(cell("table1", "ddpg", "ic", "4")["name"])
-    rows = [("TD3 (twin critics, policy delay 2, target smoothing)", td3)]
-    rows += [
-        (f"TD3, {what}", results.get(cell("ablation", "td3", "ic", "4", extra=extra)["name"]))
-        for what, extra in TD3_ABLATIONS.items()
+    records = ablation_records(results)
+    (_, td3), ablations, (_, ddpg) = records[0], records[1:-1], records[-1]
+    rows = [
+        ("TD3 (twin critics, policy delay 2, target smoothing)", td3),
+        *((f"TD3, {label}", record) for label, record in ablations),
+        ("DDPG (none of the three)", ddpg),
     ]
-    rows.append(("DDPG (none of the three)", ddpg))
     lines = [
         "",
         "Why TD3 trails DDPG here: TD3-IC on 4 cylinders (its largest gap in Table I) with one",
@@ -492,11 +506,11 @@ def _ablation_lines(results):
         return lines
     # Does taking one addition away lift TD3, and does it close the gap to DDPG?
     compared = [f"- {_compare(td3, ddpg, 'TD3', 'DDPG')}."]
-    for name, record in rows[1:-1]:
+    for label, record in ablations:
         if record:
-            label = name[len("TD3, ") :].capitalize()
             compared.append(
-                f"- {_compare(record, td3, label, 'TD3')}; {_compare(record, ddpg, 'it', 'DDPG')}."
+                f"- {_compare(record, td3, label.capitalize(), 'TD3')}; "
+                f"{_compare(record, ddpg, 'it', 'DDPG')}."
             )
     return lines + [""] + compared
 
@@ -729,10 +743,10 @@ def render_results(results, analysis=None, figures=(), superseded=None, short_bu
         "|---|---|---|---|",
     ]
     for obstacles in OBSTACLE_SETS:
-        ic = results.get(cell("table1", "td3", "ic", obstacles)["name"])
-        gk = results.get(cell("gk", "td3", "gk", obstacles)["name"])
-        gsp = results.get(cell("table1", "td3", "gsp", obstacles)["name"])
-        lines.append(f"| {obstacles} | {_fmt(ic)} | {_fmt(gk)} | {_fmt(gsp)} |")
+        row = [
+            _fmt(results.get(gk_comparison_cell(m, obstacles)["name"])) for m in ("ic", "gk", "gsp")
+        ]
+        lines.append(f"| {obstacles} | " + " | ".join(row) + " |")
     lines += [
         "",
         "## Table II: TD3 with failures, 8 robots",
@@ -802,10 +816,9 @@ def render_results(results, analysis=None, figures=(), superseded=None, short_bu
     ordered = (("gsp", "ic"), ("gsp", "gk"), ("gk", "ic"))
     for obstacles in OBSTACLE_SETS:
         four = {
-            m: results.get(cell("gk" if m == "gk" else "table1", "td3", m, obstacles)["name"])
-            for m in ("ic", "gk", "gsp")
+            m: results.get(gk_comparison_cell(m, obstacles)["name"]) for m in ("ic", "gk", "gsp")
         }
-        for a, b in ordered[1:]:
+        for a, b in ordered[1:]:  # GSP against IC is among the Table I verdicts above
             if four[a] and four[b]:
                 lines.append(
                     f"- TD3, obstacles {obstacles}: "

@@ -293,7 +293,14 @@ def _run_folder(root, name):
 def make_record_figures(results, figures=FIGURES):
     """The learning-curve figures, drawn from the cell records alone (no checkpoint, no JAX):
     cheap enough to redraw with every report, so they follow the grid as it fills."""
-    from benchmarks.paper import ALGOS, OBSTACLE_SETS, TD3_ABLATIONS, cell, table2_cell
+    from benchmarks.paper import (
+        ALGOS,
+        OBSTACLE_SETS,
+        ablation_records,
+        cell,
+        gk_comparison_cell,
+        table2_cell,
+    )
 
     os.makedirs(figures, exist_ok=True)
 
@@ -309,10 +316,7 @@ def make_record_figures(results, figures=FIGURES):
             "TD3: IC, GK and GSP, 4 robots",
             {
                 f"obstacles {o}": {
-                    m.upper(): results.get(
-                        cell("gk" if m == "gk" else "table1", "td3", m, o)["name"]
-                    )
-                    for m in methods
+                    m.upper(): results.get(gk_comparison_cell(m, o)["name"]) for m in methods
                 }
                 for o in OBSTACLE_SETS
             },
@@ -342,13 +346,9 @@ def make_record_figures(results, figures=FIGURES):
             2,
         ),
     }
-    ablation = {"TD3": results.get(cell("table1", "td3", "ic", "4")["name"])}
-    for label, extra in TD3_ABLATIONS.items():
-        ablation[label] = results.get(cell("ablation", "td3", "ic", "4", extra=extra)["name"])
-    ablation["DDPG"] = results.get(cell("table1", "ddpg", "ic", "4")["name"])
     curve_figures["curves_ablation.png"] = (
         "TD3-IC, 4 cylinders: one of TD3's additions to DDPG taken away",
-        {"IC, obstacles 4": ablation},
+        {"IC, obstacles 4": dict(ablation_records(results))},
         3,
     )
     for o in OBSTACLE_SETS:
