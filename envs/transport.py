@@ -284,17 +284,28 @@ class CollectiveTransport:
         final_obs, next_state, reward, terminated, truncated, info = self.step_no_reset(
             state, action, params
         )
+        obs, state, info = self.auto_reset(
+            key, terminated | truncated, final_obs, next_state, info, params
+        )
+        return obs, state, reward, terminated, truncated, info
+
+    def auto_reset(self, key, done, obs, state: EnvState, info, params: EnvParams):
+        """The second half of `step`: where `done`, a new episode drawn with `params`.
+
+        A caller may pass other params than the step's: the training loop's gate curriculum
+        resets with the opening that counts the episodes ending on this very tick.
+        Returns (obs, state, info) with `info.team` the view of the state returned.
+        """
         reset_state = self._initial_state(key, params)
         reset_obs, reset_readings = self._observe(reset_state, params)
-        done = terminated | truncated
-        state = jax.tree.map(lambda r, s: jnp.where(done, r, s), reset_state, next_state)
-        obs = jnp.where(done, reset_obs, final_obs)
+        state = jax.tree.map(lambda r, s: jnp.where(done, r, s), reset_state, state)
+        obs = jnp.where(done, reset_obs, obs)
         team = jax.tree.map(
             lambda r, s: jnp.where(done, r, s),
             self.team_view(reset_state, params, reset_readings),
             info.final_team,
         )
-        return obs, state, reward, terminated, truncated, info.replace(team=team)
+        return obs, state, info.replace(team=team)
 
     def step_no_reset(self, state: EnvState, action, params: EnvParams):
         """One tick without auto-reset (evaluation uses it); same returns as `step`."""

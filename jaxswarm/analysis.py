@@ -22,8 +22,14 @@ def load_run(folder):
     config = checkpoint.config_from_dict(TrainConfig, saved["config"])
     seeds = list(range(saved["first_seed"], saved["first_seed"] + saved["seeds"]))
     trainer = make_train(config)
-    template = jax.jit(jax.vmap(trainer.init))(jax.vmap(jax.random.key)(np.asarray(seeds)))
-    carry = checkpoint.restore(os.path.join(folder, "checkpoints"), template)
+    folder = os.path.join(folder, "checkpoints")
+    init = jax.jit(trainer.init)
+    try:  # the CLI saves one carry per seed
+        carries = checkpoint.restore(folder, [init(jax.random.key(s)) for s in seeds])
+        carry = jax.tree.map(lambda *x: jnp.stack(x), *carries)
+    except ValueError:  # runs from before 2026-12-15 saved one carry vmapped over seeds
+        template = jax.jit(jax.vmap(trainer.init))(jax.vmap(jax.random.key)(np.asarray(seeds)))
+        carry = checkpoint.restore(folder, template)
     return trainer, carry, seeds
 
 

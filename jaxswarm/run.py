@@ -146,11 +146,25 @@ def run_scripted(args, out):
     )
 
 
-def seed_slice(carry, i):
-    """Seed i of a carry vmapped over seeds."""
-    import jax
+def _drop_rows_after(metrics_path, tick):
+    """Keeps the metrics rows up to `tick`: a run killed after writing a chunk's row but before
+    its checkpoint redoes that chunk on resume and must not log it twice."""
+    if not os.path.isfile(metrics_path):
+        return
+    with open(metrics_path) as f:
+        lines = f.readlines()
 
-    return jax.tree.map(lambda x: x[i], carry)
+    def keep(line):
+        try:
+            return json.loads(line)["tick"] <= tick
+        except (ValueError, KeyError, TypeError):  # a row cut short by a kill
+            return False
+
+    kept = [line for line in lines if keep(line)]
+    if len(kept) < len(lines):
+        with open(metrics_path + ".tmp", "w") as f:
+            f.writelines(kept)
+        os.replace(metrics_path + ".tmp", metrics_path)
 
 
 def run_training(args, out):
@@ -186,22 +200,26 @@ def run_training(args, out):
 
     trainer = make_train(config)
     seeds = list(range(first_seed, first_seed + num_seeds))
-    keys = jax.vmap(jax.random.key)(np.asarray(seeds))
-    init = jax.jit(jax.vmap(trainer.init))
+    # Seeds run one after another through one compiled single-seed program, so seed i of
+    # --seeds N is bit-identical to --seed i alone. Vmapping them would cost no less on a CPU
+    # (the updates dominate) but rounds batched matrix products differently, and RL amplifies
+    # a last-bit difference into a different policy.
+    init = jax.jit(trainer.init)
     chunk_ticks = min(config.chunk_ticks, max(config.total_ticks, 1))
-    run_chunk = jax.jit(jax.vmap(lambda c: trainer.run_chunk(c, chunk_ticks)), donate_argnums=0)
+    run_chunk = jax.jit(lambda c: trainer.run_chunk(c, chunk_ticks), donate_argnums=0)
 
     test_keys = evaluation.test_keys(args.eval_episodes)
     evaluate = jax.jit(lambda c: evaluate_carry(trainer, c, test_keys))
-    carry = init(keys)
+    carries = [init(jax.random.key(seed)) for seed in seeds]
     ckpt_dir = os.path.join(out, "checkpoints")
     metrics_path = os.path.join(out, "metrics.jsonl")
     if args.resume:
         try:
-            carry = checkpoint.restore(ckpt_dir, carry)
+            carries = checkpoint.restore(ckpt_dir, carries)
         except (FileNotFoundError, ValueError) as error:
             raise UsageError(f"--resume: {error}") from None
-    done = int(np.asarray(carry.tick)[0])
+    done = int(carries[0].tick)
+    _drop_rows_after(metrics_path, done)
     total = config.total_ticks
     print(
         f"training {config.algo.upper()}-{config.method.upper()} on obstacles "
@@ -218,12 +236,13 @@ def run_training(args, out):
         step_fn = (
             run_chunk
             if ticks == chunk_ticks
-            else jax.jit(jax.vmap(lambda c, n=ticks: trainer.run_chunk(c, n)))
+            else jax.jit(lambda c, n=ticks: trainer.run_chunk(c, n))
         )
         chunk_start = time.time()
-        carry = step_fn(carry)
-        stats = jax.device_get(carry.stats)
-        done = int(np.asarray(carry.tick)[0])
+        carries = [step_fn(c) for c in carries]
+        # Per-seed sums stacked on a leading seed axis.
+        stats = jax.tree.map(lambda *x: np.stack(x), *jax.device_get([c.stats for c in carries]))
+        done = int(carries[0].tick)
         episodes = np.asarray(stats.episodes)
         record = {
             "tick": done,
@@ -237,20 +256,17 @@ def run_training(args, out):
             "gsp_mse": float(
                 np.sum(stats.gsp_loss) / max(np.sum(stats.updates), 1) * config.updates_per_tick
             ),
-            "gate_opening": float(np.asarray(carry.gate_opening)[0]),
+            "gate_opening": float(carries[0].gate_opening),
         }
         chunks_done = done // chunk_ticks
         if config.eval_every and (chunks_done % config.eval_every == 0 or done >= total):
             # Greedy success of every seed on the test layouts, for success-against-time curves.
-            rates = [
-                float(np.mean(jax.device_get(evaluate(seed_slice(carry, i)).success)))
-                for i in range(len(seeds))
-            ]
+            rates = [float(np.mean(jax.device_get(evaluate(c).success))) for c in carries]
             record["eval_success"] = float(np.mean(rates))
             record["eval_per_seed"] = rates
         with open(metrics_path, "a") as f:
             f.write(json.dumps(record) + "\n")
-        checkpoint.save(ckpt_dir, done, carry)
+        checkpoint.save(ckpt_dir, done, carries)
         recent = (
             f"train success {record['train_success']:.0%} "
             f"({int(np.sum(episodes))} ep)  reward {record['mean_reward']:.3f}"
@@ -262,8 +278,8 @@ def run_training(args, out):
 
     # Greedy evaluation of every seed on the same test layouts.
     per_seed, results = [], []
-    for i in range(len(seeds)):
-        result = jax.device_get(evaluate(seed_slice(carry, i)))
+    for carry in carries:
+        result = jax.device_get(evaluate(carry))
         per_seed.append(float(np.mean(result.success)))
         results.append(result)
     mean, low, high = evaluation.success_interval(per_seed)

@@ -19,6 +19,7 @@ from jaxswarm import evaluation, methods
 from jaxswarm.config import TrainConfig
 from jaxswarm.envs import CollectiveTransport, EnvState, TeamView, discrete_to_wheel_delta
 from jaxswarm.learners import (
+    GSPSample,
     GSPState,
     LearnerState,
     ReplayState,
@@ -99,14 +100,13 @@ def make_train(config: TrainConfig) -> Trainer:
     curriculum = config.obstacles == "gate" and config.gate_curriculum
 
     def gsp_prediction(gsp_state, broadcast):
-        """(E, N) broadcasts -> (E,) predictions (zeros unless method is "gsp")."""
+        """(E, N) broadcasts -> (E,) deterministic predictions (zeros unless method "gsp")."""
         if not use_gsp:
             return jnp.zeros(broadcast.shape[:-1])
         return gsp.predict(gsp_state, broadcast)
 
-    def inputs(gsp_state, obs, team):
-        """(E, N, 31) -> (E, N, D) policy inputs, one place for every method."""
-        prediction = gsp_prediction(gsp_state, team.broadcast)
+    def inputs(obs, team, prediction):
+        """(E, N, 31), (E,) -> (E, N, D) policy inputs, one place for every method."""
         return jax.vmap(lambda o, t, p: methods.policy_input(config.method, o, t, p))(
             obs, team, prediction
         )
@@ -145,7 +145,7 @@ def make_train(config: TrainConfig) -> Trainer:
         return TrainCarry(
             learner=learner_state,
             replay=replay_init(example, config.learner.buffer_size),
-            gsp=gsp.init(key_gsp) if use_gsp else jnp.zeros(()),
+            gsp=gsp.init(key_gsp, num_envs) if use_gsp else jnp.zeros(()),
             env_state=env_state,
             obs=obs,
             team=team,
@@ -177,19 +177,32 @@ def make_train(config: TrainConfig) -> Trainer:
         return learner_state, gsp_state, jnp.sum(losses), gsp_loss
 
     def tick(carry: TrainCarry, _):
-        key, key_act, key_step, key_learn = jax.random.split(carry.key, 4)
+        key, key_act, key_gsp, key_reset, key_learn = jax.random.split(carry.key, 5)
         params = env_params.replace(gate_opening=carry.gate_opening)
-        x = inputs(carry.gsp, carry.obs, carry.team)  # (E, N, D)
+        gsp_state = carry.gsp
+        if use_gsp:  # the prediction the robots see: explored in the paper's GSP form
+            prediction, gsp_state = gsp.act(key_gsp, carry.gsp, carry.team.broadcast)
+        else:
+            prediction = gsp_prediction(carry.gsp, carry.team.broadcast)
+        x = inputs(carry.obs, carry.team, prediction)  # (E, N, D)
         action, learner_state = learner.act(
             key_act, carry.learner, x.reshape(num_actors, obs_dim), True
         )
         delta = wheel_delta(action).reshape(num_envs, num_robots, 2)
-        obs, env_state, reward, terminated, truncated, info = jax.vmap(
-            env.step, in_axes=(0, 0, 0, None)
-        )(jax.random.split(key_step, num_envs), carry.env_state, delta, params)
+        final_obs, env_state, reward, terminated, truncated, info = jax.vmap(
+            env.step_no_reset, in_axes=(0, 0, None)
+        )(carry.env_state, delta, params)
+        done = terminated | truncated
+        episodes = carry.episodes + jnp.sum(done, dtype=jnp.int32)
+        # New episodes start with the curriculum's opening that counts this tick's endings.
+        reset_params = env_params.replace(gate_opening=opening(episodes))
+        obs, env_state, info = jax.vmap(env.auto_reset, in_axes=(0, 0, 0, 0, 0, None))(
+            jax.random.split(key_reset, num_envs), done, final_obs, env_state, info, reset_params
+        )
 
         # The transition's next input is the state reached, before any auto-reset.
-        next_x = inputs(carry.gsp, info.final_obs, info.final_team)
+        next_prediction = gsp_prediction(carry.gsp, info.final_team.broadcast)
+        next_x = inputs(info.final_obs, info.final_team, next_prediction)
         # A robot's transition is kept when it grips at both ends of the tick: a failure is
         # not the policy's doing, and a failed robot's blind observation is never acted on.
         stored = (info.attached & info.final_team.attached).reshape(num_actors)
@@ -204,10 +217,16 @@ def make_train(config: TrainConfig) -> Trainer:
             num_steps=jnp.ones((num_actors,), jnp.int32),
         )
         replay = replay_add(carry.replay, transitions, stored)
-        gsp_state = carry.gsp
         if use_gsp:
-            label = jnp.clip(info.heading_change * config.gsp_label_scale, -1.0, 1.0)
-            gsp_state = gsp.add(carry.gsp, carry.team.broadcast, label, jnp.ones(num_envs, bool))
+            # The label of the broadcasts before the step is the heading change over it.
+            sample = GSPSample(
+                inputs=carry.team.broadcast,
+                label=jnp.clip(info.heading_change * config.gsp_label_scale, -1.0, 1.0),
+                prediction=prediction,
+                next_inputs=info.final_team.broadcast,
+                terminated=terminated,
+            )
+            gsp_state = gsp.add(gsp_state, sample, jnp.ones(num_envs, bool))
         carry = carry.replace(learner=learner_state, replay=replay, gsp=gsp_state)
 
         def skip(key, carry):
@@ -217,9 +236,9 @@ def make_train(config: TrainConfig) -> Trainer:
         learner_state, gsp_state, loss, gsp_loss = jax.lax.cond(
             ready, learn, skip, key_learn, carry
         )
-        done = terminated | truncated
         learner_state = learner.reset_exploration(learner_state, jnp.repeat(done, num_robots))
-        episodes = carry.episodes + jnp.sum(done, dtype=jnp.int32)
+        if use_gsp:
+            gsp_state = gsp.reset_exploration(gsp_state, done)
         stats = carry.stats
         stats = ChunkStats(
             episodes=stats.episodes + jnp.sum(done, dtype=jnp.int32),

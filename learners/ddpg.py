@@ -139,6 +139,23 @@ def _l2_kernels(params) -> jax.Array:
     return total
 
 
+def smoothed_target_action(
+    key: jax.Array, action: jax.Array, bound: float, noise: float, noise_clip: float
+) -> jax.Array:
+    """TD3's target policy smoothing: ``clip(a + clip(eps, -c, c), -bound, bound)``.
+
+    ``eps ~ N(0, (noise * bound)^2)`` and ``c = noise_clip * bound``: noise in units of the bound.
+    """
+    clip = noise_clip * bound
+    eps = jnp.clip(gaussian_noise(key, action.shape, noise * bound), -clip, clip)
+    return jnp.clip(action + eps, -bound, bound)
+
+
+def twin_target(q_t: jax.Array) -> jax.Array:
+    """Clipped double Q: the minimum over the leading critic axis (the identity for one)."""
+    return jnp.min(q_t, axis=0)
+
+
 def make_optimizers(config: DDPGConfig):
     """(actor, critic) optimizers. The actor steps once per policy_delay critic updates and its
     schedule counts only its own steps, so it anneals over that many: both learning rates reach
@@ -216,10 +233,10 @@ def make_ddpg(
     def critic_loss_fn(critic_params, key, target_params, batch: Transition):
         a_t = actor.apply(target_params["actor"], batch.next_obs)
         if config.target_smoothing:
-            clip = config.target_noise_clip * action_bound
-            eps = gaussian_noise(key, a_t.shape, config.target_noise * action_bound)
-            a_t = jnp.clip(a_t + jnp.clip(eps, -clip, clip), -action_bound, action_bound)
-        q_t = jnp.min(critics_apply(target_params["critic"], batch.next_obs, a_t), axis=0)  # (B,)
+            a_t = smoothed_target_action(
+                key, a_t, action_bound, config.target_noise, config.target_noise_clip
+            )
+        q_t = twin_target(critics_apply(target_params["critic"], batch.next_obs, a_t))  # (B,)
         q_tm1 = critics_apply(critic_params, batch.obs, batch.action)  # (num_critics, B)
         discount_t = bootstrap_discount(config.gamma, batch)
         td = td_error(q_tm1, batch.reward, discount_t, q_t)  # (num_critics, B)

@@ -7,8 +7,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxswarm.learners import Critic, DDPGConfig, Transition, make_ddpg, td3_config
-from jaxswarm.learners.ddpg import make_optimizers
+from jaxswarm.learners import Actor, Critic, DDPGConfig, Transition, make_ddpg, td3_config
+from jaxswarm.learners.ddpg import make_optimizers, smoothed_target_action
 
 from .fitting import fit
 
@@ -137,7 +137,7 @@ def test_probe_reward_equals_action_saturates_at_bound(algo):
     assert np.all(np.asarray(a[:, 0]) > 0.9 * BOUND), np.asarray(a[:, 0]).min()
 
 
-@pytest.mark.parametrize("algo", ["ddpg", pytest.param("td3", marks=pytest.mark.slow)])
+@pytest.mark.parametrize("algo", ["ddpg", "td3"])
 def test_probe_two_step_chain_gives_gamma(algo):
     # s0 -(r=0)-> s1 -(r=1, terminated)->; Q(s1, a) = 1, Q(s0, a) = gamma.
     # The s1 half is the one-step constant-reward probe (Q = r).
@@ -158,3 +158,74 @@ def test_probe_two_step_chain_gives_gamma(algo):
     q = critic.apply(jax.tree.map(lambda x: x[0], state.params["critic"]), batch.obs, action)
     np.testing.assert_allclose(q[num:], 1.0, atol=0.05)
     np.testing.assert_allclose(q[:num], 0.5, atol=0.05)
+
+
+# Targets whose parts are visible in the loss: a unit action bound (so that the target action
+# moves the critics' output) and zero rewards (so that the bootstrapped term is all of it).
+WIDE = 1.0
+
+
+def _critic_batch(key, num=128, obs_dim=3):
+    keys = jax.random.split(key, 3)
+    return Transition(
+        obs=jax.random.normal(keys[0], (num, obs_dim)),
+        action=jax.random.uniform(keys[1], (num, 2), minval=-WIDE, maxval=WIDE),
+        reward=jnp.zeros(num),
+        next_obs=jax.random.normal(keys[2], (num, obs_dim)),
+        terminated=jnp.zeros(num, bool),
+        num_steps=jnp.ones(num, jnp.int32),
+    )
+
+
+def _expected_critic_loss(config, state, batch, reduce, target_action=None):
+    """The critic loss computed from the networks by hand: sum over critics of the mean squared
+    TD error against ``r + gamma * reduce(target critics at the target action)``."""
+    actor, critic = Actor(2, WIDE, config.hidden), Critic(hidden=config.hidden)
+    a_t = actor.apply(state.target_params["actor"], batch.next_obs)
+    a_t = a_t if target_action is None else target_action(a_t)
+    twin = lambda p, o, a: jax.vmap(critic.apply, in_axes=(0, None, None))(p, o, a)
+    q_next = reduce(twin(state.target_params["critic"], batch.next_obs, a_t), axis=0)
+    q = twin(state.params["critic"], batch.obs, batch.action)
+    target = batch.reward + config.gamma * q_next
+    return float(jnp.sum(jnp.mean(jnp.square(target - q), axis=-1)))
+
+
+def test_td3_target_takes_the_minimum_of_its_twin_critics():
+    config = dataclasses.replace(CONFIGS["td3"], target_smoothing=False)
+    learner = make_ddpg(config, obs_dim=3, action_bound=WIDE)
+    state = learner.init(jax.random.key(0), jnp.zeros(3), 1)
+    batch = _critic_batch(jax.random.key(1))
+    _, metrics = learner.update(jax.random.key(2), state, batch)
+    with_min = _expected_critic_loss(config, state, batch, jnp.min)
+    with_max = _expected_critic_loss(config, state, batch, jnp.max)
+    assert abs(with_min - with_max) > 0.05 * with_min  # the twins disagree at init
+    np.testing.assert_allclose(float(metrics["critic_loss"]), with_min, rtol=1e-5)
+
+
+def test_td3_smooths_the_target_action_with_clipped_noise():
+    config = CONFIGS["td3"]
+    assert config.target_smoothing
+    learner = make_ddpg(config, obs_dim=3, action_bound=WIDE)
+    state = learner.init(jax.random.key(0), jnp.zeros(3), 1)
+    batch = _critic_batch(jax.random.key(1))
+    key = jax.random.key(2)
+    _, metrics = learner.update(key, state, batch)
+    smooth = lambda a: smoothed_target_action(
+        key, a, WIDE, config.target_noise, config.target_noise_clip
+    )
+    smoothed = _expected_critic_loss(config, state, batch, jnp.min, smooth)
+    unsmoothed = _expected_critic_loss(config, state, batch, jnp.min)
+    assert abs(smoothed - unsmoothed) > 0.01 * unsmoothed
+    np.testing.assert_allclose(float(metrics["critic_loss"]), smoothed, rtol=1e-5)
+
+
+def test_smoothing_noise_has_the_configured_scale_clip_and_bound():
+    # noise 0.2 and clip 0.5 of the bound: std 0.02 before the clip at +-0.05
+    action = jnp.zeros((20_000, 2))
+    smoothed = np.asarray(smoothed_target_action(jax.random.key(0), action, BOUND, 0.2, 0.5))
+    assert np.abs(smoothed).max() <= 0.05 + 1e-7 and np.abs(smoothed).max() > 0.045
+    np.testing.assert_allclose(smoothed.std(), 0.02, rtol=0.05)  # 2.5 sigma: barely clipped
+    # a wide noise is clipped at +-0.05, and the result stays within the action bound
+    at_bound = np.asarray(smoothed_target_action(jax.random.key(1), action + BOUND, BOUND, 5, 0.5))
+    assert np.all(at_bound <= BOUND) and np.all(at_bound >= BOUND - 0.05 - 1e-7)
+    assert np.mean(at_bound == BOUND) > 0.4  # half the draws push past the bound

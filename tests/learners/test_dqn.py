@@ -104,15 +104,50 @@ def test_probe_two_step_chain_gives_gamma(double, num_steps):
     np.testing.assert_allclose(q[0], 0.5**num_steps, atol=0.05)
 
 
-def test_truncation_bootstraps_but_termination_does_not():
-    # Same transition s0 -> s1 with reward 0; s1 is worth 1. terminated=True must give Q(s0) = 0.
+@pytest.mark.parametrize("terminated, expected", [(True, 0.0), (False, 0.5)])
+def test_truncation_bootstraps_but_termination_does_not(terminated, expected):
+    # s0 -> s1 with reward 0, where s1 is worth 1 (its own rows end with reward 1). A terminated
+    # s0 row is worth 0; a truncated one (terminated=False) bootstraps: gamma * 1 = 0.5.
     s0, s1 = jnp.array([1.0, 0.0]), jnp.array([0.0, 1.0])
     obs = jnp.concatenate([jnp.tile(s0, (9, 1)), jnp.tile(s1, (9, 1))])
     reward = jnp.concatenate([jnp.zeros(9), jnp.ones(9)])
-    batch = _transitions(obs, jnp.tile(jnp.arange(9), 2), reward, jnp.tile(s1, (18, 1)), True)
+    ends = jnp.concatenate([jnp.full(9, terminated), jnp.ones(9, bool)])
+    batch = _transitions(obs, jnp.tile(jnp.arange(9), 2), reward, jnp.tile(s1, (18, 1)), ends)
     learner = make_dqn(SMALL, obs_dim=2)
-    state, _ = fit(learner, batch, 400)
-    np.testing.assert_allclose(_q(SMALL, state, s0[None])[0], 0.0, atol=0.05)
+    state, _ = fit(learner, batch, 600)
+    np.testing.assert_allclose(_q(SMALL, state, s0[None])[0], expected, atol=0.05)
+
+
+@pytest.mark.parametrize("double", [False, True])
+def test_double_dqn_evaluates_the_online_argmax_with_the_target_net(double):
+    # Online and target networks that disagree: the online argmax at s' is often not the
+    # target's, so the DQN target (max of the target net) and the DDQN target (the target net
+    # at the online argmax) differ, and the update's loss tells which one it used.
+    config = DQNConfig(hidden=(16,), gamma=0.9, double=double)
+    learner = make_dqn(config, obs_dim=3)
+    state = learner.init(jax.random.key(0), jnp.zeros(3), 1)
+    state = state.replace(target_params=learner.init(jax.random.key(1), jnp.zeros(3), 1).params)
+    keys = jax.random.split(jax.random.key(2), 4)
+    obs, next_obs = (jax.random.normal(k, (64, 3)) for k in keys[:2])
+    action = jax.random.randint(keys[2], (64,), 0, 9)
+    reward = jax.random.normal(keys[3], (64,))
+    batch = _transitions(obs, action, reward, next_obs, False)
+    _, metrics = learner.update(jax.random.key(3), state, batch)
+
+    q_next_online = _q(config, state, next_obs)
+    q_next_target = QNetwork(num_actions=9, hidden=config.hidden).apply(
+        state.target_params, next_obs
+    )
+    a_online = np.argmax(q_next_online, axis=-1)
+    assert np.mean(a_online != np.argmax(q_next_target, axis=-1)) > 0.3
+    q_taken = np.asarray(_q(config, state, obs))[np.arange(64), action]
+    targets = {
+        False: reward + 0.9 * np.max(q_next_target, axis=-1),
+        True: reward + 0.9 * np.asarray(q_next_target)[np.arange(64), a_online],
+    }
+    losses = {k: np.mean(np.square(t - q_taken)) for k, t in targets.items()}
+    assert abs(losses[True] - losses[False]) > 1e-2 * losses[False]
+    np.testing.assert_allclose(float(metrics["loss"]), losses[double], rtol=1e-5)
 
 
 def test_probe_action_dependent_reward_gives_right_argmax():
