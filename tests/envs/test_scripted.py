@@ -1,4 +1,4 @@
-"""The scripted baseline reaches the goal in obstacle-free layouts within the time limit."""
+"""The scripted baseline reaches the goal in every obstacle-free layout within the time limit."""
 
 import jax
 import jax.numpy as jnp
@@ -34,4 +34,4 @@ def test_scripted_controller_reaches_goal_in_free_layouts():
     keys = jax.random.split(jax.random.key(42), NUM_LAYOUTS)
     success, ended = map(np.asarray, jax.jit(jax.vmap(episode))(keys))
     assert ended.all()  # every episode ends within the limit, by success or truncation
-    assert success.mean() >= 0.8, success.mean()
+    assert success.all(), success.mean()  # with nothing in the way it always arrives

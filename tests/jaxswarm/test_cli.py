@@ -101,21 +101,13 @@ def test_tiny_run_writes_its_outputs_and_resumes(tmp_path):
 
 
 def test_scripted_baseline_reports_its_success(tmp_path):
+    # With no obstacles the turn-to-goal controller arrives in every layout (tests/envs), so
+    # the CLI must report 100%; a broken controller or a broken count would not.
     out = str(tmp_path / "scripted")
-    argv = [
-        "--algo",
-        "scripted",
-        "--obstacles",
-        "0",
-        "--eval-episodes",
-        "2",
-        "--set",
-        "env.max_steps=50",
-        "--out",
-        out,
-    ]
+    argv = ["--algo", "scripted", "--obstacles", "0", "--eval-episodes", "3", "--out", out]
     assert main(argv) == 0
     report = json.load(open(os.path.join(out, "eval.json")))
-    assert report["policy"] == "scripted" and report["episodes"] == 2
-    assert report["success_rate"] == 0.0  # 50 ticks are far too few to cross the arena
+    assert report["policy"] == "scripted" and report["episodes"] == 3
+    assert report["success_rate"] == 1.0
+    assert 100 < report["mean_length"] < 2500  # it crossed the arena, inside the time limit
     assert os.path.exists(os.path.join(out, "trajectories.png"))

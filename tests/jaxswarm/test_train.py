@@ -8,6 +8,8 @@ import pytest
 
 from jaxswarm import checkpoint
 from jaxswarm.config import fast_config
+from jaxswarm.envs import discrete_to_wheel_delta
+from jaxswarm.learners import make_gsp
 from jaxswarm.train import evaluate_carry, make_train
 
 TINY = {
@@ -150,7 +152,141 @@ def test_terminal_transitions_can_be_dropped_as_the_authors_did():
     run = lambda t: jax.jit(lambda k: t.run_chunk(t.init(k), 5))(jax.random.key(0))
     kept, dropped = run(keep), run(drop)
     assert int(kept.replay.size) == 5 * 2 * 4
+    assert np.asarray(kept.replay.data.terminated[:40]).all()  # the goal ends bootstrapping
     assert int(dropped.replay.size) == 0
     # The mean-reward statistic counts the robot-ticks its sum covers, stored or not.
     assert int(kept.stats.attached_ticks) == int(dropped.stats.attached_ticks) == 5 * 2 * 4
     assert float(kept.stats.reward) == float(dropped.stats.reward)
+
+
+# ---------------------------------------------------------------------------------------------
+# What the loop stores, checked tick by tick against the environment stepped by hand.
+
+STEPPED_TICKS = 11  # with 5-tick episodes: truncations at ticks 4 and 9
+
+
+@pytest.fixture(scope="module")
+def stepped():
+    """A tiny DQN run with the paper's GSP form, one tick at a time: (trainer, carries), the
+    carry before every tick and after the last. Episodes of 5 ticks end in truncation."""
+    config = tiny(
+        "dqn",
+        "gsp",
+        # Random actions turn the aggregate only ~1e-4 rad per tick: fast wheels and a large
+        # label scale make labels of 0.1 to 1 (and some clipped), which a wrong sign, scale or
+        # tick cannot match.
+        gsp_label_scale=10_000.0,
+        **{
+            "env.max_steps": 5,
+            "env.max_wheel_delta": 3.0,
+            "gsp.mode": "ddpg_paper",
+            "gsp.buffer_size": 500,
+        },
+    )
+    trainer = make_train(config)
+    one_tick = jax.jit(lambda c: trainer.run_chunk(c, 1))
+    carries = [jax.jit(trainer.init)(jax.random.key(7))]
+    for _ in range(STEPPED_TICKS):
+        carries.append(one_tick(carries[-1]))
+    return trainer, carries
+
+
+def _by_hand(trainer, before, env_index, actions):
+    """The environment stepped by hand from `before`'s state with the stored actions."""
+    env, config = trainer.env, trainer.config
+    params = env.check_params(config.env).replace(gate_opening=before.gate_opening)
+    state = jax.tree.map(lambda x: x[env_index], before.env_state)
+    delta = discrete_to_wheel_delta(actions, params.max_wheel_delta)
+    obs, next_state, _, terminated, truncated, _ = env.step_no_reset(state, delta, params)
+    return obs, state, next_state, terminated, truncated, env.team_view(next_state, params)
+
+
+def _rows(buffer_data, start, count):
+    return jax.tree.map(lambda x: np.asarray(x[start : start + count]), buffer_data)
+
+
+def test_gsp_stores_the_broadcast_before_the_step_with_the_heading_change_over_it(stepped):
+    trainer, carries = stepped
+    config, num_envs, num_robots = trainer.config, trainer.config.num_envs, 4
+    gsp = make_gsp(config.gsp, num_robots)
+    turned = 0
+    for t in range(STEPPED_TICKS):
+        before, after = carries[t], carries[t + 1]
+        samples = _rows(after.gsp.buffer.data, t * num_envs, num_envs)
+        replay = _rows(after.replay.data, t * num_envs * num_robots, num_envs * num_robots)
+        np.testing.assert_array_equal(samples.inputs, before.team.broadcast)
+        for e in range(num_envs):
+            robots = slice(e * num_robots, (e + 1) * num_robots)
+            _, state, next_state, terminated, _, team = _by_hand(
+                trainer, before, e, replay.action[robots]
+            )
+            # The label: the aggregate's turn over this tick, counter-clockwise positive.
+            turn = np.angle(np.exp(1j * (next_state.payload_angle - state.payload_angle)))
+            label = np.clip(turn * config.gsp_label_scale, -1.0, 1.0)
+            np.testing.assert_allclose(samples.label[e], label, atol=5e-3)  # f32 angles
+            turned += abs(label) > 0.05
+            np.testing.assert_allclose(samples.next_inputs[e], team.broadcast, rtol=1e-5)
+            assert samples.terminated[e] == bool(terminated)
+            # Every robot's input ends with the prediction GSP acted with ...
+            np.testing.assert_array_equal(replay.obs[robots, -1], samples.prediction[e])
+            # ... and its next input with the deterministic prediction of the state reached.
+            next_prediction = gsp.predict(before.gsp, team.broadcast[None])[0]
+            np.testing.assert_allclose(replay.next_obs[robots, -1], next_prediction, atol=1e-6)
+        # The paper's form explores: what the robots saw is not the deterministic prediction.
+        deterministic = np.asarray(gsp.predict(before.gsp, before.team.broadcast))
+        assert not np.allclose(samples.prediction, deterministic)
+    assert turned >= STEPPED_TICKS  # labels far from 0 on most ticks: the check has teeth
+
+
+def test_truncated_transitions_bootstrap_from_the_state_reached(stepped):
+    trainer, carries = stepped
+    num_envs, num_robots = trainer.config.num_envs, 4
+    truncations = 0
+    for t in range(STEPPED_TICKS):
+        before, after = carries[t], carries[t + 1]
+        replay = _rows(after.replay.data, t * num_envs * num_robots, num_envs * num_robots)
+        for e in range(num_envs):
+            robots = slice(e * num_robots, (e + 1) * num_robots)
+            final_obs, _, _, terminated, truncated, _ = _by_hand(
+                trainer, before, e, replay.action[robots]
+            )
+            np.testing.assert_array_equal(replay.terminated[robots], bool(terminated))
+            np.testing.assert_allclose(replay.next_obs[robots, :-1], final_obs, atol=1e-5)
+            if truncated:
+                truncations += 1
+                assert not replay.terminated[robots].any()  # a time limit is not a terminal
+                # the next episode's first observation is another one: it must not be stored
+                assert not np.allclose(after.obs[e], final_obs, atol=1e-3)
+    assert truncations == 2 * num_envs
+
+
+def test_gate_curriculum_opens_new_episodes_at_the_stage_just_reached():
+    config = tiny(
+        "dqn",
+        "ic",
+        obstacles="gate",
+        learning_starts=1000,  # only the environment matters here
+        gate_every=2,
+        gate_shrink=2.0,
+        **{"env.max_steps": 3},
+    )
+    trainer = make_train(config)
+    one_tick = jax.jit(lambda c: trainer.run_chunk(c, 1))
+    carry = jax.jit(trainer.init)(jax.random.key(0))
+
+    def opening_of(layout):  # the gap between the gate's lower and upper piece, metres
+        return np.asarray(layout.gate_lo[..., 1, 1] - layout.gate_hi[..., 0, 1])
+
+    np.testing.assert_allclose(opening_of(carry.env_state.layout), 9.7, atol=1e-5)
+    seen = []
+    for _ in range(12):
+        carry = one_tick(carry)
+        stage = int(carry.episodes) // 2
+        expected = max(9.7 - 2.0 * stage, 4.0)
+        np.testing.assert_allclose(float(carry.gate_opening), expected, atol=1e-5)
+        new = np.asarray(carry.env_state.time) == 0  # envs whose episode started this tick
+        if new.any():
+            # both environments end together every 3 ticks, and open at the new stage
+            np.testing.assert_allclose(opening_of(carry.env_state.layout)[new], expected, atol=1e-5)
+            seen.append(round(expected, 1))
+    assert seen == [7.7, 5.7, 4.0, 4.0]
