@@ -9,6 +9,7 @@ import pytest
 
 from benchmarks import paper, paper_analysis
 from jaxswarm.run import main as run_main
+from tests.drawing import assert_drawn
 
 TINY_SETS = {
     "num_envs": 2,
@@ -45,7 +46,7 @@ def test_figures_and_analyses_from_a_finished_cell(finished_gsp_cell, tmp_path):
     )
     names = ("gsp_probe.png", "trajectories_2.png", "roles.png", "curves_td3_ic_gk_gsp.png")
     for name in names + ("time_to_learn_2.png",):
-        assert os.path.getsize(os.path.join(figures, name)) > 1000, name
+        assert_drawn(os.path.join(figures, name))
     assert not os.path.exists(os.path.join(figures, "trajectories_gate.png"))  # cell not run
     assert json.load(open(analysis_path)) == report
     transfer = report["transfer"]["TD3-GSP"]
@@ -77,7 +78,7 @@ def test_table2_success_is_split_by_the_failures_each_layout_draws(tmp_path):
     by_obstacles = {"2": {"IC": groups, "GSP": groups}}
     path = str(tmp_path / "failures.png")
     paper_analysis.save_failures_plot(path, by_obstacles)
-    assert os.path.getsize(path) > 1000
+    assert_drawn(path)
     text = paper.render_results({}, {"table2_failures": by_obstacles})
     assert "| obstacles | robots drawn to fail | test layouts | IC | GSP |" in text
     assert "| 2 | 2 | 2 | 25 | 25 |" in text

@@ -2,12 +2,20 @@
 
 import json
 import os
+import signal
 import subprocess
 import sys
+import time
 
+import jax
+import numpy as np
 import pytest
 
 from jaxswarm.run import main
+
+from tests.drawing import assert_drawn
+
+from .test_train import leaves_equal
 
 
 @pytest.mark.parametrize(
@@ -53,34 +61,50 @@ def test_process_exit_code_is_2_without_traceback(tmp_path):
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
 
 
-def test_tiny_run_writes_its_outputs_and_resumes(tmp_path):
-    out = str(tmp_path / "run")
-    argv = [
-        "--algo",
-        "ddqn",
-        "--method",
-        "ic",
-        "--steps",
-        "40",
-        "--envs",
-        "2",
-        "--set",
-        "chunk_ticks=20",
-        "--set",
-        "env.max_steps=30",
-        "--set",
-        "learning_starts=5",
-        "--set",
-        "ddqn.batch_size=8",
-        "--set",
-        "ddqn.buffer_size=1000",
-        "--eval-episodes",
-        "2",
-        "--no-progress",
-        "--out",
-        out,
-    ]
-    assert main(argv) == 0
+# A run long enough to be killed half-way through its training: 12 chunks of 50 ticks of 20
+# updates each, with GSP; 60-tick evaluation episodes.
+KILLABLE = [
+    "--algo", "ddqn", "--method", "gsp", "--steps", "600", "--envs", "2",
+    "--set", "chunk_ticks=50", "--set", "updates_per_tick=20", "--set", "env.max_steps=60",
+    "--set", "learning_starts=5", "--set", "ddqn.batch_size=32", "--set", "ddqn.buffer_size=5000",
+    "--set", "ddqn.hidden=[32, 32]", "--set", "gsp.hidden=[8, 8]", "--set", "gsp.batch_size=8",
+    "--set", "gsp.buffer_size=1000", "--eval-episodes", "3", "--no-progress",
+]  # fmt: skip
+CHUNKS = 12
+
+
+def _cli(*argv):
+    return [sys.executable, "-m", "jaxswarm.run", *argv]
+
+
+def _metrics(folder):
+    """metrics.jsonl rows without their wall-clock fields."""
+    rows = [json.loads(line) for line in open(os.path.join(folder, "metrics.jsonl"))]
+    return [{k: v for k, v in row.items() if k not in ("wall_s", "chunk_s")} for row in rows]
+
+
+def _eval(folder):
+    report = json.load(open(os.path.join(folder, "eval.json")))
+    report.pop("train_wall_s")
+    return report
+
+
+def _seed_carry(folder, index):
+    from jaxswarm.analysis import load_run
+
+    _, carry, _ = load_run(folder)
+    return jax.tree.map(lambda x: x[index], carry)
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """Seed 1 of KILLABLE trained without interruption, in this process."""
+    out = str(tmp_path_factory.mktemp("cli") / "reference")
+    assert main([*KILLABLE, "--seed", "1", "--out", out]) == 0
+    return out
+
+
+def test_a_run_writes_its_outputs(reference):
     for name in [
         "config.json",
         "metrics.jsonl",
@@ -89,15 +113,54 @@ def test_tiny_run_writes_its_outputs_and_resumes(tmp_path):
         "trajectories.png",
         "checkpoints",
     ]:
-        assert os.path.exists(os.path.join(out, name)), name
-    report = json.load(open(os.path.join(out, "eval.json")))
-    assert 0.0 <= report["success_rate"] <= 1.0 and report["episodes"] == 2
-    assert set(report["per_seed"]) == {"0"}
-    assert len(open(os.path.join(out, "metrics.jsonl")).readlines()) == 2
-    # the run is complete: --resume has nothing left to train and evaluates the same policy
-    assert main(["--out", out, "--resume", "--eval-episodes", "2", "--no-progress"]) == 0
-    again = json.load(open(os.path.join(out, "eval.json")))
-    assert again["per_seed"] == report["per_seed"]
+        assert os.path.exists(os.path.join(reference, name)), name
+    report = json.load(open(os.path.join(reference, "eval.json")))
+    assert 0.0 <= report["success_rate"] <= 1.0 and report["episodes"] == 3
+    assert set(report["per_seed"]) == {"1"} and report["ticks"] == 600
+    assert_drawn(os.path.join(reference, "learning_curve.png"))
+    assert_drawn(os.path.join(reference, "trajectories.png"))
+    rows = _metrics(reference)
+    assert [row["tick"] for row in rows] == [50 * (i + 1) for i in range(CHUNKS)]
+    assert all(np.isfinite(row["loss"]) and row["loss"] > 0 for row in rows[1:])
+
+
+def test_seed_i_of_a_batch_is_seed_i_alone_in_another_process(reference, tmp_path):
+    batch = str(tmp_path / "batch")
+    proc = subprocess.run(
+        _cli(*KILLABLE, "--seeds", "2", "--out", batch), capture_output=True, text=True
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    alone, together = _seed_carry(reference, 0), _seed_carry(batch, 1)
+    assert leaves_equal(alone.learner.params, together.learner.params)
+    assert leaves_equal(alone, together)
+    assert _eval(batch)["per_seed"]["1"] == _eval(reference)["per_seed"]["1"]
+    # and seed 0 of the batch is another run
+    assert not leaves_equal(_seed_carry(batch, 0).learner.params, alone.learner.params)
+
+
+def test_killed_run_resumes_to_the_uninterrupted_result(reference, tmp_path):
+    out = str(tmp_path / "killed")
+    metrics = os.path.join(out, "metrics.jsonl")
+    proc = subprocess.Popen(
+        _cli(*KILLABLE, "--seed", "1", "--out", out),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    deadline = time.time() + 300
+    while time.time() < deadline and proc.poll() is None:
+        if os.path.exists(metrics) and len(open(metrics).readlines()) >= 2:
+            break
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    rows_at_kill = len(open(metrics).readlines())
+    assert 2 <= rows_at_kill < CHUNKS, f"killed at {rows_at_kill} of {CHUNKS} chunks"
+    assert not os.path.exists(os.path.join(out, "eval.json"))
+
+    assert main(["--out", out, "--resume", "--eval-episodes", "3", "--no-progress"]) == 0
+    assert _metrics(out) == _metrics(reference)  # losses and rewards of every chunk
+    assert _eval(out) == _eval(reference)
+    assert leaves_equal(_seed_carry(out, 0), _seed_carry(reference, 0))
 
 
 def test_scripted_baseline_reports_its_success(tmp_path):
@@ -110,4 +173,4 @@ def test_scripted_baseline_reports_its_success(tmp_path):
     assert report["policy"] == "scripted" and report["episodes"] == 3
     assert report["success_rate"] == 1.0
     assert 100 < report["mean_length"] < 2500  # it crossed the arena, inside the time limit
-    assert os.path.exists(os.path.join(out, "trajectories.png"))
+    assert_drawn(os.path.join(out, "trajectories.png"))

@@ -126,13 +126,17 @@ def test_a_failing_robots_last_transition_is_not_stored():
     assert int(carry.replay.size) == expected.sum()
 
 
-def test_greedy_evaluation_runs_and_reports_rates():
+def test_greedy_evaluation_of_an_untrained_carry_runs_to_the_time_limit():
+    # Shapes and the time limit only: what success counts is checked in tests/jaxswarm/test_cli
+    # (the scripted controller's 100%) and tests/envs/test_episode.
     trainer = make_train(tiny("td3", "gsp"))
     carry = jax.jit(trainer.init)(jax.random.key(0))
     keys = jax.random.split(jax.random.key(1), 3)
     result = jax.jit(lambda c: evaluate_carry(trainer, c, keys))(carry)
-    assert result.success.shape == (3,)
-    assert np.all((np.asarray(result.length) >= 1) & (np.asarray(result.length) <= 40))
+    assert result.success.shape == (3,) and result.payload_path.shape == (3, 40, 2)
+    # 40 ticks cannot carry the payload 10 m: every episode is truncated, none succeeds
+    np.testing.assert_array_equal(result.length, 40)
+    assert not np.asarray(result.success).any()
 
 
 @pytest.mark.slow

@@ -1,0 +1,86 @@
+"""The "push" reward that the fast preset and every grid cell train with, checked by hand."""
+
+import jax
+import numpy as np
+import pytest
+
+from jaxswarm.envs import CollectiveTransport
+
+NUM_ROBOTS = 4
+
+
+@pytest.fixture(scope="module")
+def free():
+    env = CollectiveTransport(num_robots=NUM_ROBOTS, obstacles="0")
+    # the training loop's step: the state reached is next_state (auto-reset comes after)
+    return env, jax.jit(env.step_no_reset)
+
+
+def _placed(env, centre, headings, wheel_speed):
+    """A reset state moved to `centre` with the given robot headings and wheel speeds."""
+    _, state = env.reset(jax.random.key(0), env.default_params)
+    ring = float(state.payload_angle) + 2 * np.pi * np.arange(NUM_ROBOTS) / NUM_ROBOTS
+    centre = np.asarray(centre, np.float32)
+    return state.replace(
+        payload_pos=centre,
+        robot_pos=np.float32(centre + 0.6 * np.stack([np.cos(ring), np.sin(ring)], -1)),
+        robot_heading=np.asarray(headings, np.float32),
+        wheel_speed=np.full((NUM_ROBOTS, 2), wheel_speed, np.float32),
+    )
+
+
+def _by_hand(params, state, next_state, final_obs, terminated):
+    """progress_scale * ((1 - w) * payload progress + w * own wheel travel towards the goal)
+    - mean proximity reading - time_penalty, + goal_bonus on arrival."""
+    goal = np.asarray(params.goal)
+    before, after = np.asarray(state.payload_pos), np.asarray(next_state.payload_pos)
+    progress = np.linalg.norm(goal - before) - np.linalg.norm(goal - after)
+    to_goal = (goal - before) / np.linalg.norm(goal - before)
+    heading = np.asarray(state.robot_heading)
+    travel = np.asarray(next_state.wheel_speed).mean(-1) / 100.0 * params.dt  # metres this tick
+    own = travel * (np.cos(heading) * to_goal[0] + np.sin(heading) * to_goal[1])
+    w = params.push_weight
+    proximity = np.asarray(final_obs)[:, 7:].mean(-1)
+    reward = params.progress_scale * ((1 - w) * progress + w * own) - proximity
+    return reward - params.time_penalty + params.goal_bonus * bool(terminated), proximity, own
+
+
+def test_push_reward_credits_progress_own_push_proximity_and_time(free):
+    env, step = free
+    params = env.default_params.replace(
+        reward="push", progress_scale=100.0, push_weight=0.3, time_penalty=1.0, goal_bonus=50.0
+    )
+    # Near the top wall (in sensor range), robots facing different ways, wheels at 6 cm/s.
+    state = _placed(env, (-1.0, 3.9), [0.0, 0.6, -0.9, 2.5], 6.0)
+    zero = np.zeros((NUM_ROBOTS, 2), np.float32)
+    for _ in range(3):
+        _, next_state, reward, terminated, _, info = step(state, zero, params)
+        assert not bool(terminated)
+        want, proximity, own = _by_hand(params, state, next_state, info.final_obs, terminated)
+        np.testing.assert_allclose(np.asarray(reward), want, atol=2e-4)
+        state = next_state
+    assert proximity.max() > 0.005  # the wall is seen: the proximity term is in the sum
+    assert own.max() > 0.004 and own.min() < 0  # each robot is credited for its own push
+
+
+def test_goal_bonus_comes_on_the_arriving_tick_only(free):
+    env, step = free
+    params = env.default_params.replace(reward="push", time_penalty=1.0, goal_bonus=50.0)
+    goal = np.asarray(params.goal)
+    # 3 cm outside the goal disc, facing it at full speed (1 cm a tick)
+    state = _placed(env, goal - np.array([params.goal_radius + 0.03, 0.0]), np.zeros(4), 10.0)
+    zero = np.zeros((NUM_ROBOTS, 2), np.float32)
+    rewards, ends = [], []
+    for _ in range(6):
+        _, next_state, reward, terminated, _, info = step(state, zero, params)
+        want, _, _ = _by_hand(params, state, next_state, info.final_obs, terminated)
+        np.testing.assert_allclose(np.asarray(reward), want, atol=2e-4)
+        rewards.append(float(np.mean(reward)))
+        ends.append(bool(terminated))
+        if terminated:
+            break
+        state = next_state
+    assert ends[-1] and not any(ends[:-1]) and len(ends) in (3, 4)
+    # full-speed progress earns what the time penalty takes: about 0 a tick, then the bonus
+    np.testing.assert_allclose(rewards[:-1], 0.0, atol=0.05)
+    np.testing.assert_allclose(rewards[-1], 50.0, atol=0.05)

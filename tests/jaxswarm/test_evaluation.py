@@ -1,0 +1,32 @@
+"""The 95% interval over seeds that every "separable" line of docs/RESULTS.md rests on."""
+
+import numpy as np
+import pytest
+
+from jaxswarm.evaluation import success_interval
+
+
+@pytest.mark.parametrize(
+    "rates, expected",
+    [
+        # mean 0.7, sample sd 0.158114, t(4) = 2.776: half width 2.776 * 0.158114 / sqrt(5)
+        ([0.5, 0.6, 0.7, 0.8, 0.9], (0.7, 0.7 - 0.196293, 0.7 + 0.196293)),
+        # t(2) = 4.303: 0.9 +- 0.248433, clipped at 100%
+        ([0.8, 0.9, 1.0], (0.9, 0.9 - 0.248433, 1.0)),
+        # t(1) = 12.706: two seeds tell almost nothing, clipped at both ends
+        ([0.2, 0.4], (0.3, 0.0, 1.0)),
+        # t(9) = 2.262; alternating 0.6 and 0.8 have sd sqrt(0.1 / 9) = 0.105409
+        ([0.6, 0.8] * 5, (0.7, 0.7 - 0.075400, 0.7 + 0.075400)),
+        ([0.42], (0.42, 0.42, 0.42)),  # one seed: no interval
+        ([0.5] * 4, (0.5, 0.5, 0.5)),  # no spread
+    ],
+)
+def test_student_t_interval_by_hand(rates, expected):
+    np.testing.assert_allclose(success_interval(rates), expected, atol=2e-6)
+
+
+def test_beyond_the_table_the_interval_keeps_narrowing_with_seeds():
+    rates = np.tile([0.6, 0.8], 20)  # 40 seeds: t(39) ~ 2.023, the table stops at t(30) = 2.042
+    mean, low, high = success_interval(rates)
+    half = 2.042 * np.std(rates, ddof=1) / np.sqrt(40)
+    np.testing.assert_allclose((mean, low, high), (0.7, 0.7 - half, 0.7 + half), atol=1e-9)
