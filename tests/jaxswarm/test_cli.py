@@ -12,7 +12,6 @@ import numpy as np
 import pytest
 
 from jaxswarm.run import main
-
 from tests.drawing import assert_drawn
 
 from .test_train import leaves_equal
