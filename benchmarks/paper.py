@@ -3,8 +3,9 @@
     python -m benchmarks.paper --list                  # the cells and the estimated cost
     python -m benchmarks.paper [PART ...]              # run parts: table1 gk table2 beyond
     python -m benchmarks.paper --report                # regenerate docs/RESULTS.md only
+                                                       # (and the READMEs' generated blocks)
 
-Each cell trains `--seeds` seeds together (one vmapped program) with the fast preset, evaluates
+Each cell trains `--seeds` seeds (`python -m jaxswarm.run --seeds`) with the fast preset, evaluates
 every seed on the same 100 test layouts, and writes benchmarks/results/paper/<cell>.json
 (config, seeds, per-seed success, interval, training time, versions) atomically: a cell whose JSON
 exists is skipped; a cell interrupted half-way resumes from its run folder's last checkpoint.
@@ -76,8 +77,10 @@ SECONDS_PER_TICK = {"dqn": 0.002, "ddqn": 0.002, "ddpg": 0.007, "td3": 0.008}
 # Table II's cells (8 robots, failures) train this many times the grid's budget: at the grid's
 # own budget TD3-IC learned too little there to compare methods (RESULTS.md, Table II).
 TABLE2_BUDGET = 2
-# vmapped seeds share the program but not the arithmetic: cost grows almost linearly.
-SEED_COST = 0.85
+# `jaxswarm.run --seeds` trains seeds one after another through one compiled program: each seed
+# costs a whole seed's training, only the compile is shared. (SECONDS_PER_TICK above came from
+# cells whose 3 seeds were vmapped, at 0.85 of a seed each beyond the first.)
+SEED_COST = 1.0
 EVAL_EVERY_CHUNKS = 3  # 3 chunks of 2000 ticks
 
 
@@ -347,15 +350,18 @@ def _command(record):
     return "python -m jaxswarm.run " + " ".join(cell_argv(c, ticks, config["seeds"], out))
 
 
+def _relation(a, b):
+    """How cell a stands against cell b, by their 95% intervals."""
+    if a["ci95"][0] > b["ci95"][1]:
+        return "beats"
+    if a["ci95"][1] < b["ci95"][0]:
+        return "loses to"
+    return "is not separable from"
+
+
 def _compare(a, b, a_name, b_name):
     """'A beats B (a vs b)': how cell a stands against cell b, by their 95% intervals."""
-    if a["ci95"][0] > b["ci95"][1]:
-        word = "beats"
-    elif a["ci95"][1] < b["ci95"][0]:
-        word = "loses to"
-    else:
-        word = "is not separable from"
-    return f"{a_name} {word} {b_name} ({_fmt(a)} vs {_fmt(b)})"
+    return f"{a_name} {_relation(a, b)} {b_name} ({_fmt(a)} vs {_fmt(b)})"
 
 
 def _scripted_rates(results, robots=4):
@@ -595,9 +601,9 @@ def _differences_section(results):
         "  success rates are not expected to match: the differences between methods are the point.",
         "- Reward and budget: the grid uses the `push` reward with a time penalty and a wheel",
         "  change bound of 1 cm/s per tick, 32 environments per seed and the budget above. For the",
-        "  paper's reward see its section above; in the learning check (benchmarks/README.md)",
-        "  the whole paper preset with TD3 stayed at 0% over 60 000 ticks. The paper does not",
-        "  state its training length.",
+        "  paper's reward see its section above; in the learning check (benchmarks/README.md,",
+        "  `benchmarks/results/learning_check.jsonl`) the whole paper preset with TD3 stayed at",
+        "  0% over 60 000 ticks. The paper does not state its training length.",
         "- Seeds: each of our numbers is a mean over training seeds with a 95% Student-t interval;",
         "  the paper reports one number per cell, so a difference of a few points is within what",
         "  seed-to-seed variation alone produces here.",
@@ -861,6 +867,10 @@ def render_results(results, analysis=None, figures=(), superseded=None, short_bu
     return "\n".join(lines) + "\n"
 
 
+# ------------------------------------------------------------------------------------------
+# the figures README.md and benchmarks/README.md quote, generated from the same files
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument(
@@ -871,7 +881,11 @@ def main(argv=None):
     parser.add_argument("--ticks", type=int, default=36_000, help="training ticks per cell")
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--list", action="store_true", help="list cells and the estimate")
-    parser.add_argument("--report", action="store_true", help="only regenerate docs/RESULTS.md")
+    parser.add_argument(
+        "--report",
+        action="store_true",
+        help="only regenerate docs/RESULTS.md and the READMEs' generated blocks",
+    )
     parser.add_argument(
         "--figures", action="store_true", help="also redo the figures and analyses (docs/figures)"
     )
@@ -923,6 +937,10 @@ def write_report(root):
     short_budget = load_results(SHORT_BUDGET) if root == ROOT else {}
     text = render_results(results, analysis, existing_figures(figures), superseded, short_budget)
     write_text_atomically(RESULTS_MD, text)
+    if root == ROOT:  # the READMEs quote the grid's own files, never a scratch root's
+        from benchmarks import readme_figures
+
+        readme_figures.write_readmes()
 
 
 def write_text_atomically(path, text):

@@ -87,7 +87,7 @@ def save_roles_plot(path, shares_by_method):
         ticks = np.asarray(shares_by_method[method]["ticks"])
         share = np.asarray(shares_by_method[method]["per_seed"][0])  # (K, N)
         for k in range(share.shape[1]):
-            ax.plot(ticks, 100 * share[:, k], label=f"robot {k}")
+            ax.plot(ticks, 100 * share[:, k], marker=".", label=f"robot {k}")  # one tick shows
         ax.set_ylim(0, 100)
         ax.set_xlabel("tick of the test episode")
         ax.set_ylabel("episodes where it faces the goal (%)")
@@ -249,9 +249,10 @@ def save_curves_plot(path, records_by_label, title):
                 continue
             ticks = np.array([p["tick"] for p in curve])
             rates = 100 * np.array([p["per_seed"] for p in curve])
-            line = ax.plot(ticks, rates.mean(axis=1), label=label, color=METHOD_COLOURS.get(label))[
-                0
-            ]
+            # markers: a curve of a single evaluation is still drawn
+            (line,) = ax.plot(
+                ticks, rates.mean(axis=1), marker=".", label=label, color=METHOD_COLOURS.get(label)
+            )
             ax.fill_between(
                 ticks,
                 rates.min(axis=1),

@@ -37,7 +37,7 @@ def build_parser():
     parser.add_argument("--failures", action="store_true", help="the resilience study's failures")
     parser.add_argument("--steps", type=int, default=None, help="training ticks (of the batch)")
     parser.add_argument("--envs", type=int, default=None, help="environments stepped together")
-    parser.add_argument("--seeds", type=int, default=1, help="seeds trained in one program")
+    parser.add_argument("--seeds", type=int, default=1, help="seeds, trained one after another")
     parser.add_argument("--seed", type=int, default=0, help="first seed")
     parser.add_argument("--preset", default="fast", help="fast (default) or paper")
     parser.add_argument(

@@ -4,25 +4,27 @@ Each robot broadcasts a scalar; a GSP network maps the N broadcasts P (a failed 
 0) to one prediction in [-1, 1] of the (pre-scaled) heading change of the transported object.
 
 Modes:
-    ``"ddpg"`` (default): the prediction is the action of a one-step bandit. The actor Omega(P)
-        outputs the prediction (tanh), the critic Q(P, pred) regresses the reward
-        ``r = -1 + cos(reward_angle_scale * (label - pred))`` of an explored prediction, and the
-        actor maximises Q(P, Omega(P)). No discount, no target networks.
-    ``"ddpg_paper"``: the paper's Algorithm 2. GSP is a full DDPG learner, the same
-        ``make_ddpg`` code as the policy's, over transitions (P_t, pred_t, r_t, P_t+1,
+    ``"ddpg_paper"`` (the default, the paper's): its Algorithm 2. GSP is a full DDPG learner, the
+        same ``make_ddpg`` code as the policy's, over transitions (P_t, pred_t, r_t, P_t+1,
         terminated): discount ``discount`` (0.99 unless set), target networks moved by ``tau``,
         Ornstein-Uhlenbeck noise added to the prediction when acting (the robots see the noisy
         prediction during training), critic weight decay.
+    ``"ddpg"`` (the fast preset's): the prediction is the action of a one-step bandit. The
+        actor Omega(P) outputs the prediction (tanh), the critic Q(P, pred) regresses the reward
+        ``r = -1 + cos(reward_angle_scale * (label - pred))`` of an explored prediction, and the
+        actor maximises Q(P, Omega(P)). No discount, no target networks.
     ``"mse"``: Omega(P) is regressed directly on the label with a mean squared error.
 
-Why the bandit is the default: the label of tick t is the heading change over tick t, which
+Why the fast preset uses the bandit: the label of tick t is the heading change over tick t, which
 does not depend on later predictions, so the return that a discounted critic learns adds to the
 one-step reward only the accuracy of future predictions, which the prediction made now does not
 cause. Bootstrapping makes the critic's target noisier without making it more informative.
 In the bandit the explored prediction ``clip(Omega(P) + N(0, noise_std), -1, 1)`` and its reward
 are drawn at update time, from the current actor: for a reward that is a known function of
 (label, prediction) this gives the critic the same kind of samples as storing the prediction
-made when acting. benchmarks/README.md measures the two forms against each other.
+made when acting. benchmarks/README.md measures the two forms against each other
+(`python -m benchmarks.gsp_forms`): the same success; neither predicts held-out labels better
+than predicting 0 at the default label scale.
 """
 
 import dataclasses
@@ -51,7 +53,8 @@ class GSPConfig:
     """GSP hyperparameters.
 
     Attributes:
-        mode: ``"ddpg"`` (one-step bandit), ``"ddpg_paper"`` (Algorithm 2) or ``"mse"``.
+        mode: ``"ddpg_paper"`` (Algorithm 2, the default), ``"ddpg"`` (one-step bandit) or
+            ``"mse"``.
         hidden: hidden widths of the actor and (ddpg modes) the critic.
         actor_lr: Adam learning rate of the actor in the ddpg modes.
         critic_lr: Adam learning rate of the critic in the ddpg modes.
@@ -72,7 +75,7 @@ class GSPConfig:
             error 2 to r = -2.
     """
 
-    mode: str = "ddpg"
+    mode: str = "ddpg_paper"
     hidden: tuple[int, ...] = DDPG_HIDDEN
     actor_lr: float = 1e-4
     critic_lr: float = 1e-3

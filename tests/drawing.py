@@ -2,6 +2,11 @@
 
 import matplotlib.image
 
+# Short test runs draw short paths: their trajectory figures are mostly arena and obstacles.
+TRAJECTORY_COLOUR = 0.0005
+# A tiny grid cell's figures hold a point or two per curve (one evaluation, short episodes).
+SPARSE = 0.0002
+
 
 def assert_drawn(path, min_colour_fraction=0.002):
     """The PNG is a real picture whose coloured marks (curves, paths, bars) cover at least

@@ -9,7 +9,7 @@ import pytest
 
 from benchmarks import paper, paper_analysis
 from jaxswarm.run import main as run_main
-from tests.drawing import assert_drawn
+from tests.drawing import SPARSE, assert_drawn
 
 TINY_SETS = {
     "num_envs": 2,
@@ -46,7 +46,7 @@ def test_figures_and_analyses_from_a_finished_cell(finished_gsp_cell, tmp_path):
     )
     names = ("gsp_probe.png", "trajectories_2.png", "roles.png", "curves_td3_ic_gk_gsp.png")
     for name in names + ("time_to_learn_2.png",):
-        assert_drawn(os.path.join(figures, name))
+        assert_drawn(os.path.join(figures, name), SPARSE)
     assert not os.path.exists(os.path.join(figures, "trajectories_gate.png"))  # cell not run
     assert json.load(open(analysis_path)) == report
     transfer = report["transfer"]["TD3-GSP"]

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from benchmarks import paper
+from benchmarks import paper, readme_figures
 
 REPO = Path(__file__).resolve().parents[2]
 # "93, 99 and 87%", "47-71%", "45 against 6%", "76 / 66 / 57%": every number of a percentage.
@@ -26,11 +26,12 @@ def in_repository(monkeypatch):
 
 
 def generated():
-    return paper.readme_blocks(
+    return readme_figures.readme_blocks(
         paper.load_results(paper.ROOT),
         paper.load_results(paper.SUPERSEDED),
-        paper.load_run(paper.DEFAULT_RUN),
-        paper.load_run(paper.SCRIPTED_NO_OBSTACLES),
+        readme_figures.load_run(readme_figures.DEFAULT_RUN),
+        readme_figures.load_run(readme_figures.SCRIPTED_NO_OBSTACLES),
+        readme_figures.load_gsp_forms(),
     )
 
 
@@ -60,27 +61,37 @@ BLOCK_FIELDS = {
     "grid-summary": SUMMARY,
     "scripted": SUMMARY,
     "three-seeds": ("per_seed", "curve"),
+    "gsp-forms": ("success_rate", "success_per_seed"),
 }
 
 
 def recorded_percentages(fields):
     """Whole percentages of the given fields of every result file (cells and CLI runs)."""
     paths = glob.glob("benchmarks/results/paper*/*.json")
-    paths += [f"{paper.DEFAULT_RUN}/eval.json", f"{paper.SCRIPTED_NO_OBSTACLES}/eval.json"]
-    found = set()
+    paths += [
+        f"{readme_figures.DEFAULT_RUN}/eval.json",
+        f"{readme_figures.SCRIPTED_NO_OBSTACLES}/eval.json",
+    ]
+    records = []
     for path in paths:
         with open(path) as f:
-            record = json.load(f)
+            records.append(json.load(f))
+    gsp_forms = readme_figures.load_gsp_forms()
+    records += list(gsp_forms["forms"].values()) if gsp_forms else []
+    found = set()
+    for record in records:
         if "success_rate" in record:  # not a summary of another kind (paper_analysis.json)
             found |= rates_in({k: record.get(k) for k in fields})
     return found
 
 
-@pytest.mark.parametrize("path", sorted(paper.README_BLOCKS))
+@pytest.mark.parametrize("path", sorted(readme_figures.README_BLOCKS))
 def test_the_generated_blocks_equal_what_the_result_files_give(path):
     with open(path) as f:
-        blocks = paper.read_blocks(f.read())
-    assert tuple(blocks) == paper.README_BLOCKS[path], f"{path}: blocks missing or out of order"
+        blocks = readme_figures.read_blocks(f.read())
+    assert tuple(blocks) == readme_figures.README_BLOCKS[path], (
+        f"{path}: blocks missing or out of order"
+    )
     for name, text in generated()[path].items():
         assert blocks[name] == text, (
             f"{path}, block {name!r} disagrees with benchmarks/results/: "
@@ -100,41 +111,41 @@ def test_every_percentage_in_a_generated_block_is_in_a_result_file():
 
 
 def test_the_default_runs_figures_are_its_eval_json():
-    with open(f"{paper.DEFAULT_RUN}/eval.json") as f:
+    with open(f"{readme_figures.DEFAULT_RUN}/eval.json") as f:
         result = json.load(f)
-    with open(paper.README_MD) as f:
-        block = paper.read_blocks(f.read())["default-run"]
+    with open(readme_figures.README_MD) as f:
+        block = readme_figures.read_blocks(f.read())["default-run"]
     assert f"**{round(100 * result['success_rate'])}% success on the 100 test layouts**" in block
     minutes, seconds = divmod(round(result["train_wall_s"]), 60)
     assert f"was {minutes} min {seconds} s" in block
     assert f"scores {round(100 * result['scripted_success_rate'])}%" in block
-    with open(f"{paper.DEFAULT_RUN}/run.json") as f:
+    with open(f"{readme_figures.DEFAULT_RUN}/run.json") as f:
         assert json.load(f)["command"] in " ".join(block.split())
 
 
 def test_readme_quotes_no_percentage_outside_its_generated_blocks():
-    with open(paper.README_MD) as f:
+    with open(readme_figures.README_MD) as f:
         text = f.read()
-    for body in paper.read_blocks(text).values():
+    for body in readme_figures.read_blocks(text).values():
         text = text.replace(body, "")
     assert percentages(text) == []
 
 
 def test_fill_blocks_replaces_only_the_bodies_and_refuses_a_missing_marker():
-    opening = paper._OPENING.format(name="a")
+    opening = readme_figures._OPENING.format(name="a")
     text = f"before\n{opening}\nold 1%\n<!-- /a -->\nafter 2%\n"
-    filled = paper.fill_blocks(text, {"a": "new 3%"})
+    filled = readme_figures.fill_blocks(text, {"a": "new 3%"})
     assert filled == f"before\n{opening}\nnew 3%\n<!-- /a -->\nafter 2%\n"
-    assert paper.read_blocks(filled) == {"a": "new 3%"}
-    assert paper.fill_blocks(filled, {"a": "new 3%"}) == filled
+    assert readme_figures.read_blocks(filled) == {"a": "new 3%"}
+    assert readme_figures.fill_blocks(filled, {"a": "new 3%"}) == filled
     with pytest.raises(ValueError, match="no generated block"):
-        paper.fill_blocks(text, {"b": "x"})
+        readme_figures.fill_blocks(text, {"b": "x"})
 
 
 def test_wrapped_prose_keeps_numbers_and_code_whole_and_starts_no_list():
     text = " ".join(["word"] * 17 + ["`python -m benchmarks.paper table1-dqn-gsp-2-n4`"])
     text += " at 36 000 ticks, " + " ".join(["the 7. and - or #"] * 20)
-    lines = paper._wrap(text).split("\n")
+    lines = readme_figures._wrap(text).split("\n")
     assert all(len(line) <= 100 for line in lines)
     assert any("`python -m benchmarks.paper table1-dqn-gsp-2-n4`" in line for line in lines)
     assert "36 000" in " ".join(line for line in lines if "36" in line)
@@ -144,7 +155,7 @@ def test_wrapped_prose_keeps_numbers_and_code_whole_and_starts_no_list():
 def test_a_report_on_a_scratch_root_leaves_the_readmes_alone(tmp_path, monkeypatch):
     monkeypatch.setattr(paper, "RESULTS_MD", str(tmp_path / "RESULTS.md"))
     monkeypatch.setattr(
-        paper, "write_readmes", lambda: pytest.fail("a scratch root rewrote the READMEs")
+        readme_figures, "write_readmes", lambda: pytest.fail("a scratch root rewrote the READMEs")
     )
     monkeypatch.setattr(
         "benchmarks.paper_analysis.make_record_figures", lambda results, directory: None

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from jaxswarm.run import main
-from tests.drawing import assert_drawn
+from tests.drawing import TRAJECTORY_COLOUR, assert_drawn
 
 from .test_train import leaves_equal
 
@@ -117,7 +117,7 @@ def test_a_run_writes_its_outputs(reference):
     assert 0.0 <= report["success_rate"] <= 1.0 and report["episodes"] == 3
     assert set(report["per_seed"]) == {"1"} and report["ticks"] == 600
     assert_drawn(os.path.join(reference, "learning_curve.png"))
-    assert_drawn(os.path.join(reference, "trajectories.png"))
+    assert_drawn(os.path.join(reference, "trajectories.png"), TRAJECTORY_COLOUR)
     rows = _metrics(reference)
     assert [row["tick"] for row in rows] == [50 * (i + 1) for i in range(CHUNKS)]
     assert all(np.isfinite(row["loss"]) and row["loss"] > 0 for row in rows[1:])
@@ -172,4 +172,4 @@ def test_scripted_baseline_reports_its_success(tmp_path):
     assert report["policy"] == "scripted" and report["episodes"] == 3
     assert report["success_rate"] == 1.0
     assert 100 < report["mean_length"] < 2500  # it crossed the arena, inside the time limit
-    assert_drawn(os.path.join(out, "trajectories.png"))
+    assert_drawn(os.path.join(out, "trajectories.png"), TRAJECTORY_COLOUR)

@@ -10,7 +10,7 @@ def test_paper_defaults_match_the_spec():
     assert config.td3.twin_critics and config.td3.policy_delay == 2
     assert not config.ddpg.twin_critics
     assert config.ddqn.double and not config.dqn.double
-    assert config.gsp.mode == "ddpg"
+    assert config.gsp.mode == "ddpg_paper" and config.gsp.effective_discount == 0.99
 
 
 @pytest.mark.parametrize(

@@ -46,14 +46,19 @@ def _small(mode, **kw):
 
 def test_defaults_and_validation():
     c = GSPConfig()
-    assert (c.mode, c.hidden, c.actor_lr, c.critic_lr) == ("ddpg", (400, 300), 1e-4, 1e-3)
+    assert (c.mode, c.hidden, c.actor_lr, c.critic_lr) == ("ddpg_paper", (400, 300), 1e-4, 1e-3)
     assert (c.lr, c.buffer_size, c.batch_size, c.noise_std, c.discount) == (
         1e-3, 100_000, 100, 0.1, None
     )  # fmt: skip
-    assert (c.discount, c.effective_discount) == (None, 0.0)
-    for field, value in [("mode", "pg"), ("discount", 0.9), ("noise_std", -1.0), ("lr", 0.0)]:
+    assert (c.discount, c.effective_discount) == (None, 0.99)
+    assert (
+        GSPConfig(mode="ddpg").effective_discount == GSPConfig(mode="mse").effective_discount == 0
+    )
+    for field, value in [("mode", "pg"), ("noise_std", -1.0), ("lr", 0.0)]:
         with pytest.raises(ValueError, match=field):
             GSPConfig(**{field: value})
+    with pytest.raises(ValueError, match="discount"):
+        GSPConfig(mode="ddpg", discount=0.9)  # a bandit has no return to discount
     # the paper's form: Lillicrap's discount unless set, any discount in [0, 1)
     paper = GSPConfig(mode="ddpg_paper")
     assert (paper.effective_discount, paper.tau, paper.critic_weight_decay) == (0.99, 1e-3, 1e-2)

@@ -10,6 +10,7 @@ from jaxswarm.learners import (
     DDPGConfig,
     DQNConfig,
     GSPConfig,
+    GSPSample,
     LearnerState,
     make_ddpg,
     make_dqn,
@@ -125,21 +126,24 @@ def test_vmap_over_seeds(algo):
     chex.assert_tree_all_finite(batched)
 
 
-@pytest.mark.parametrize("mode", [pytest.param("mse", marks=pytest.mark.slow), "ddpg"])
+@pytest.mark.parametrize(
+    "mode", [pytest.param("mse", marks=pytest.mark.slow), "ddpg", "ddpg_paper"]
+)
 def test_gsp_trace_once_vmap_and_determinism(mode):
     gsp = make_gsp(GSPConfig(mode=mode, hidden=(16,), buffer_size=64, batch_size=8), 4)
     x = jax.random.normal(jax.random.key(0), (10, 4))
     y = jnp.tanh(x.sum(-1))
+    samples = GSPSample(x, y, 0.5 * y, jnp.roll(x, 1, axis=0), jnp.zeros(10, bool))
 
     def run(key):
         k1, k2 = jax.random.split(key)
         state = gsp.init(k1)
-        state = gsp.add(state, x, y, jnp.ones(10, bool))
+        state = gsp.add(state, samples, jnp.ones(10, bool))
         return gsp.update(k2, state)
 
     chex.clear_trace_counter()
     update = jax.jit(chex.assert_max_traces(gsp.update, n=1))
-    fill = jax.jit(lambda key: gsp.add(gsp.init(key), x, y, jnp.ones(10, bool)))
+    fill = jax.jit(lambda key: gsp.add(gsp.init(key), samples, jnp.ones(10, bool)))
     state = fill(jax.random.key(1))
     first = update(jax.random.key(7), state)
     for i in range(3):
