@@ -60,11 +60,11 @@ def test_process_exit_code_is_2_without_traceback(tmp_path):
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
 
 
-# A run long enough to be killed half-way through its training: 12 chunks of 50 ticks of 20
+# A run long enough to be killed half-way through its training: 12 chunks of 50 ticks of 100
 # updates each, with GSP; 60-tick evaluation episodes.
 KILLABLE = [
     "--algo", "ddqn", "--method", "gsp", "--steps", "600", "--envs", "2",
-    "--set", "chunk_ticks=50", "--set", "updates_per_tick=20", "--set", "env.max_steps=60",
+    "--set", "chunk_ticks=50", "--set", "updates_per_tick=100", "--set", "env.max_steps=60",
     "--set", "learning_starts=5", "--set", "ddqn.batch_size=32", "--set", "ddqn.buffer_size=5000",
     "--set", "ddqn.hidden=[32, 32]", "--set", "gsp.hidden=[8, 8]", "--set", "gsp.batch_size=8",
     "--set", "gsp.buffer_size=1000", "--eval-episodes", "3", "--no-progress",
