@@ -178,6 +178,14 @@ def _critic_batch(key, num=128, obs_dim=3):
 
 
 def _expected_critic_loss(config, state, batch, reduce, target_action=None):
+    return float(
+        jax.jit(_critic_loss_by_hand, static_argnums=(0, 3, 4))(
+            config, state, batch, reduce, target_action
+        )
+    )
+
+
+def _critic_loss_by_hand(config, state, batch, reduce, target_action=None):
     """The critic loss computed from the networks by hand: sum over critics of the mean squared
     TD error against ``r + gamma * reduce(target critics at the target action)``."""
     actor, critic = Actor(2, WIDE, config.hidden), Critic(hidden=config.hidden)
@@ -187,7 +195,7 @@ def _expected_critic_loss(config, state, batch, reduce, target_action=None):
     q_next = reduce(twin(state.target_params["critic"], batch.next_obs, a_t), axis=0)
     q = twin(state.params["critic"], batch.obs, batch.action)
     target = batch.reward + config.gamma * q_next
-    return float(jnp.sum(jnp.mean(jnp.square(target - q), axis=-1)))
+    return jnp.sum(jnp.mean(jnp.square(target - q), axis=-1))
 
 
 def test_td3_target_takes_the_minimum_of_its_twin_critics():
@@ -195,7 +203,7 @@ def test_td3_target_takes_the_minimum_of_its_twin_critics():
     learner = make_ddpg(config, obs_dim=3, action_bound=WIDE)
     state = learner.init(jax.random.key(0), jnp.zeros(3), 1)
     batch = _critic_batch(jax.random.key(1))
-    _, metrics = learner.update(jax.random.key(2), state, batch)
+    _, metrics = jax.jit(learner.update)(jax.random.key(2), state, batch)
     with_min = _expected_critic_loss(config, state, batch, jnp.min)
     with_max = _expected_critic_loss(config, state, batch, jnp.max)
     assert abs(with_min - with_max) > 0.05 * with_min  # the twins disagree at init
@@ -209,7 +217,7 @@ def test_td3_smooths_the_target_action_with_clipped_noise():
     state = learner.init(jax.random.key(0), jnp.zeros(3), 1)
     batch = _critic_batch(jax.random.key(1))
     key = jax.random.key(2)
-    _, metrics = learner.update(key, state, batch)
+    _, metrics = jax.jit(learner.update)(key, state, batch)
     smooth = lambda a: smoothed_target_action(
         key, a, WIDE, config.target_noise, config.target_noise_clip
     )

@@ -132,7 +132,7 @@ def test_double_dqn_evaluates_the_online_argmax_with_the_target_net(double):
     action = jax.random.randint(keys[2], (64,), 0, 9)
     reward = jax.random.normal(keys[3], (64,))
     batch = _transitions(obs, action, reward, next_obs, False)
-    _, metrics = learner.update(jax.random.key(3), state, batch)
+    _, metrics = jax.jit(learner.update)(jax.random.key(3), state, batch)
 
     q_next_online = _q(config, state, next_obs)
     q_next_target = QNetwork(num_actions=9, hidden=config.hidden).apply(

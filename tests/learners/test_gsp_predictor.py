@@ -158,7 +158,7 @@ def test_paper_form_is_ddpg_on_prediction_transitions():
     terminated = jax.random.bernoulli(keys[3], 0.3, (64,))
     state = gsp.add(state, _samples(x, y, prediction, next_x, terminated), jnp.ones(64, bool))
     key = jax.random.key(2)
-    updated, metrics = gsp.update(key, state)
+    updated, metrics = jax.jit(gsp.update)(key, state)
 
     # the same batch as the update draws (its first key half samples the buffer)
     index = jax.random.randint(jax.random.split(key)[0], (64,), 0, 64)
@@ -172,7 +172,7 @@ def test_paper_form_is_ddpg_on_prediction_transitions():
         terminated=terminated[index],
         num_steps=jnp.ones(64, jnp.int32),
     )
-    expected, expected_metrics = ddpg.update(jax.random.split(key)[1], learner, batch)
+    expected, expected_metrics = jax.jit(ddpg.update)(jax.random.split(key)[1], learner, batch)
     np.testing.assert_allclose(metrics["critic_loss"], expected_metrics["critic_loss"], rtol=1e-6)
     for got, want in zip(
         jax.tree.leaves((updated.params, updated.target_params)),
