@@ -271,6 +271,8 @@ def run_cell(c, ticks, seeds, root=ROOT, runner=None):
         "per_seed": report["per_seed"],
         "episodes": report["episodes"],
         "scripted_success_rate": report.get("scripted_success_rate"),
+        # the second test set, 1000 layouts (absent from cells run before it existed)
+        **{k: v for k, v in report.items() if k.endswith("_1000")},
         "train_wall_s": wall_s,
         "curve": curve,
         # The gate's curriculum opening when training stopped (tests use env.gate_opening).

@@ -1,10 +1,15 @@
-"""The evaluation protocol of SPEC section 5: 100 fixed test layouts, success within the limit.
+"""The evaluation protocol of SPEC section 5: fixed layout sets, success within the limit.
 
-Test layouts come from TEST_SEED through a key path no training run uses (training keys are split
-from `jax.random.key(seed)`; test keys are folded with TEST_STREAM first), so every policy, whatever
-its training seed, faces the same 100 layouts and never trains on them.
+Three sets, each from its own seed through a key path no training run uses (training keys are
+split from `jax.random.key(seed)`; layout keys are folded with a stream constant first), so every
+policy, whatever its training seed, faces the same layouts and never trains on them:
+- TEST, the paper's 100 test layouts;
+- TEST_1000, 1000 more from another seed, reported beside them: one seed's score on 100 layouts
+  carries about +-3 points of sampling noise, on 1000 about +-1;
+- VALIDATION, for choosing anything (a checkpoint, a setting); never reported as a score.
 """
 
+import dataclasses
 from collections.abc import Callable
 
 import jax
@@ -51,15 +56,40 @@ TEST_SEED = 20230622
 TEST_STREAM = 0x7E57
 NUM_TEST_EPISODES = 100
 
+
+@dataclasses.dataclass(frozen=True)
+class LayoutSet:
+    """A fixed set of reset keys: `size` layouts drawn from `seed` along `stream`."""
+
+    name: str
+    seed: int
+    stream: int
+    size: int
+
+
+TEST = LayoutSet("test", TEST_SEED, TEST_STREAM, NUM_TEST_EPISODES)
+TEST_1000 = LayoutSet("test_1000", 20261215, 0x7E58, 1000)
+VALIDATION = LayoutSet("validation", 20261216, 0x7A11, 1000)
+
 # policy(obs (N, 31), team) -> wheel changes (N, 2); deterministic at evaluation.
 Policy = Callable[[jax.Array, TeamView], jax.Array]
 
 
-def test_keys(num_episodes: int = NUM_TEST_EPISODES) -> jax.Array:
-    """The fixed reset keys of the test layouts, (num_episodes,) typed keys."""
+def layout_keys(layouts: LayoutSet, num_episodes: int | None = None) -> jax.Array:
+    """The set's reset keys, (num_episodes,) typed keys; `num_episodes` defaults to its size.
+
+    Another count draws another set of that many layouts from the same seed (tests ask for a
+    few); only the default is the set that results report.
+    """
+    num_episodes = layouts.size if num_episodes is None else num_episodes
     return jax.random.split(
-        jax.random.fold_in(jax.random.key(TEST_SEED), TEST_STREAM), num_episodes
+        jax.random.fold_in(jax.random.key(layouts.seed), layouts.stream), num_episodes
     )
+
+
+def test_keys(num_episodes: int = NUM_TEST_EPISODES) -> jax.Array:
+    """The fixed reset keys of the paper's test layouts, (num_episodes,) typed keys."""
+    return layout_keys(TEST, num_episodes)
 
 
 @struct.dataclass

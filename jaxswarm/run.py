@@ -49,7 +49,15 @@ def build_parser():
     )
     parser.add_argument("--out", default=None, help="output folder (default runs/<timestamp>)")
     parser.add_argument("--resume", action="store_true", help="continue from --out's checkpoint")
-    parser.add_argument("--eval-episodes", type=int, default=100)
+    parser.add_argument(
+        "--eval-episodes", type=int, default=100, help="the paper's test layouts used (100)"
+    )
+    parser.add_argument(
+        "--eval-large",
+        type=int,
+        default=1000,
+        help="layouts of the second, larger test set (1000; 0 skips it)",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
 
@@ -65,6 +73,8 @@ def make_config(args, algo=None):
         raise UsageError(f"--steps {args.steps} is out of range; allowed >= 0")
     if args.eval_episodes < 1:
         raise UsageError(f"--eval-episodes {args.eval_episodes} is out of range; allowed >= 1")
+    if args.eval_large < 0:
+        raise UsageError(f"--eval-large {args.eval_large} is out of range; allowed >= 0")
     fields = {
         "algo": algo or args.algo,
         "method": args.method,
@@ -131,6 +141,10 @@ def run_scripted(args, out):
         "episodes": args.eval_episodes,
         "mean_length": float(np.mean(np.asarray(result.length))),
     }
+    if args.eval_large:
+        keys = evaluation.layout_keys(evaluation.TEST_1000, args.eval_large)
+        report["episodes_1000"] = args.eval_large
+        report["success_rate_1000"], _ = evaluate_scripted(env, params, keys=keys)
     with open(os.path.join(out, "eval.json"), "w") as f:
         json.dump(report, f, indent=2)
     plots.save_trajectories(
@@ -284,6 +298,9 @@ def run_training(args, out):
         results.append(result)
     mean, low, high = evaluation.success_interval(per_seed)
     scripted_rate, _ = evaluate_scripted(trainer.env, config.env, args.eval_episodes)
+    large = {}
+    if args.eval_large:  # the second test set: 10 times the layouts, a tenth of the noise
+        large = evaluate_large(trainer, config, carries, seeds, args.eval_large)
     report = {
         "success_rate": mean,
         "ci95": [low, high],
@@ -295,6 +312,7 @@ def run_training(args, out):
         "method": config.method,
         "obstacles": config.obstacles,
         "ticks": done,
+        **large,
     }
     with open(os.path.join(out, "eval.json"), "w") as f:
         json.dump(report, f, indent=2)
@@ -313,11 +331,40 @@ def run_training(args, out):
         params,
         title=f"{config.algo.upper()}-{config.method.upper()}, seed {seeds[0]}",
     )
-    print(
+    line = (
         f"success on {args.eval_episodes} test layouts: {mean:.0%} "
         f"(95% CI {low:.0%}-{high:.0%} over {len(seeds)} seed(s)); "
-        f"scripted controller {scripted_rate:.0%}; wrote {out}"
+        f"scripted controller {scripted_rate:.0%}"
     )
+    if large:
+        line += (
+            f"; on {large['episodes_1000']} more: {large['success_rate_1000']:.1%}, "
+            f"scripted {large['scripted_success_rate_1000']:.1%}"
+        )
+    print(f"{line}; wrote {out}")
+
+
+def evaluate_large(trainer, config, carries, seeds, num_episodes):
+    """eval.json's fields of the 1000-layout test set (evaluation.TEST_1000) for every seed."""
+    import jax
+    import numpy as np
+
+    from jaxswarm import evaluation
+    from jaxswarm.baseline import evaluate_scripted
+    from jaxswarm.train import evaluate_carry
+
+    keys = evaluation.layout_keys(evaluation.TEST_1000, num_episodes)
+    evaluate = jax.jit(lambda c: evaluate_carry(trainer, c, keys))
+    rates = [float(np.mean(jax.device_get(evaluate(c).success))) for c in carries]
+    mean, low, high = evaluation.success_interval(rates)
+    scripted, _ = evaluate_scripted(trainer.env, config.env, keys=keys)
+    return {
+        "episodes_1000": num_episodes,
+        "success_rate_1000": mean,
+        "ci95_1000": [low, high],
+        "per_seed_1000": dict(zip(map(str, seeds), rates, strict=True)),
+        "scripted_success_rate_1000": scripted,
+    }
 
 
 def main(argv=None) -> int:

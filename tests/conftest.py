@@ -14,3 +14,9 @@ _CACHE = tempfile.mkdtemp(prefix="jaxswarm-test-cache-")
 os.environ["JAX_COMPILATION_CACHE_DIR"] = _CACHE  # inherited by subprocesses
 jax.config.update("jax_compilation_cache_dir", _CACHE)
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+
+
+def pytest_sessionfinish(session, exitstatus):
+    import shutil
+
+    shutil.rmtree(_CACHE, ignore_errors=True)

@@ -26,7 +26,7 @@ TINY_SETS = {
 def tiny_runner(argv):
     for key, value in TINY_SETS.items():
         argv = argv + ["--set", f"{key}={value}"]
-    return run_main(argv + ["--eval-episodes", "4"])
+    return run_main(argv + ["--eval-episodes", "4", "--eval-large", "3"])
 
 
 @pytest.fixture(scope="module")
@@ -40,6 +40,7 @@ def finished_gsp_cell(tmp_path_factory):
 def test_figures_and_analyses_from_a_finished_cell(finished_gsp_cell, tmp_path):
     root, record = finished_gsp_cell
     assert len(record["curve"]) == 1 and len(record["curve"][0]["per_seed"]) == 2
+    assert record["episodes_1000"] == 3 and sorted(record["per_seed_1000"]) == ["0", "1"]
     figures, analysis_path = str(tmp_path / "figures"), str(tmp_path / "analysis.json")
     report = paper_analysis.make_figures(
         paper.load_results(root), root, figures, analysis_path, sizes=(5,)

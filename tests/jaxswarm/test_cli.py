@@ -28,6 +28,7 @@ from .test_train import leaves_equal
         (["--set", "td3.gamma"], "FIELD=VALUE"),
         (["--set", "td3.nope=1"], "nope"),
         (["--preset", "slow"], "preset"),
+        (["--eval-large", "-1"], "eval-large"),
     ],
 )
 def test_bad_arguments_exit_2_with_one_line(tmp_path, capsys, argv, needle):
@@ -67,7 +68,8 @@ KILLABLE = [
     "--set", "chunk_ticks=50", "--set", "updates_per_tick=100", "--set", "env.max_steps=60",
     "--set", "learning_starts=5", "--set", "ddqn.batch_size=32", "--set", "ddqn.buffer_size=5000",
     "--set", "ddqn.hidden=[32, 32]", "--set", "gsp.hidden=[8, 8]", "--set", "gsp.batch_size=8",
-    "--set", "gsp.buffer_size=1000", "--eval-episodes", "3", "--no-progress",
+    "--set", "gsp.buffer_size=1000", "--eval-episodes", "3", "--eval-large", "4",
+    "--no-progress",
 ]  # fmt: skip
 CHUNKS = 12
 
@@ -116,6 +118,9 @@ def test_a_run_writes_its_outputs(reference):
     report = json.load(open(os.path.join(reference, "eval.json")))
     assert 0.0 <= report["success_rate"] <= 1.0 and report["episodes"] == 3
     assert set(report["per_seed"]) == {"1"} and report["ticks"] == 600
+    # the second test set: its own layouts, scored for the policy and the scripted controller
+    assert report["episodes_1000"] == 4 and set(report["per_seed_1000"]) == {"1"}
+    assert 0.0 <= report["scripted_success_rate_1000"] <= 1.0
     assert_drawn(os.path.join(reference, "learning_curve.png"))
     assert_drawn(os.path.join(reference, "trajectories.png"), TRAJECTORY_COLOUR)
     rows = _metrics(reference)
@@ -156,7 +161,8 @@ def test_killed_run_resumes_to_the_uninterrupted_result(reference, tmp_path):
     assert 2 <= rows_at_kill < CHUNKS, f"killed at {rows_at_kill} of {CHUNKS} chunks"
     assert not os.path.exists(os.path.join(out, "eval.json"))
 
-    assert main(["--out", out, "--resume", "--eval-episodes", "3", "--no-progress"]) == 0
+    resume = ["--out", out, "--resume", "--eval-episodes", "3", "--eval-large", "4"]
+    assert main([*resume, "--no-progress"]) == 0
     assert _metrics(out) == _metrics(reference)  # losses and rewards of every chunk
     assert _eval(out) == _eval(reference)
     assert leaves_equal(_seed_carry(out, 0), _seed_carry(reference, 0))
@@ -167,9 +173,10 @@ def test_scripted_baseline_reports_its_success(tmp_path):
     # the CLI must report 100%; a broken controller or a broken count would not.
     out = str(tmp_path / "scripted")
     argv = ["--algo", "scripted", "--obstacles", "0", "--eval-episodes", "3", "--out", out]
-    assert main(argv) == 0
+    assert main([*argv, "--eval-large", "2"]) == 0
     report = json.load(open(os.path.join(out, "eval.json")))
     assert report["policy"] == "scripted" and report["episodes"] == 3
     assert report["success_rate"] == 1.0
+    assert report["episodes_1000"] == 2 and report["success_rate_1000"] == 1.0
     assert 100 < report["mean_length"] < 2500  # it crossed the arena, inside the time limit
     assert_drawn(os.path.join(out, "trajectories.png"), TRAJECTORY_COLOUR)

@@ -30,3 +30,19 @@ def test_beyond_the_table_the_interval_keeps_narrowing_with_seeds():
     mean, low, high = success_interval(rates)
     half = 2.042 * np.std(rates, ddof=1) / np.sqrt(40)
     np.testing.assert_allclose((mean, low, high), (0.7, 0.7 - half, 0.7 + half), atol=1e-9)
+
+
+def test_the_three_layout_sets_are_fixed_and_share_no_layout():
+    import jax
+
+    from jaxswarm import evaluation
+
+    sets = (evaluation.TEST, evaluation.TEST_1000, evaluation.VALIDATION)
+    assert [s.size for s in sets] == [100, 1000, 1000]
+    data = [np.asarray(jax.random.key_data(evaluation.layout_keys(s))) for s in sets]
+    # the paper's 100 test layouts are the ones every committed result was scored on
+    np.testing.assert_array_equal(data[0], jax.random.key_data(evaluation.test_keys()))
+    np.testing.assert_array_equal(data[0][0], [3131172143, 1844254035])  # as committed
+    keys = [{tuple(k) for k in d} for d in data]
+    assert [len(k) for k in keys] == [100, 1000, 1000]
+    assert not (keys[0] & keys[1] or keys[0] & keys[2] or keys[1] & keys[2])
