@@ -146,9 +146,20 @@ def _default_run_block(run):
         f"chunk (whose compile it includes) to the end of the evaluations, was "
         f"{_min_s(result['train_wall_s'])}{machine}. The "
         "scripted turn-to-goal controller, evaluated by the same run on the same layouts, "
-        f"scores {_pct(result['scripted_success_rate'])}%. Both figures are in "
-        f"`{DEFAULT_RUN}/eval.json` (beside it `config.json`, `metrics.jsonl` and `run.json`, "
-        "the command and commit)."
+        f"scores {_pct(result['scripted_success_rate'])}%."
+    )
+    if "success_rate_1000" in result:
+        text += (
+            f" On the {_thousands(result['episodes_1000'])} layouts of the second test set the "
+            f"policy scores {100 * result['success_rate_1000']:.1f}% and the scripted controller "
+            f"{100 * result['scripted_success_rate_1000']:.1f}%."
+        )
+    if "end_to_end_s" in about:
+        how = about.get("end_to_end_how", "")
+        text += f" End to end the command took {_min_s(about['end_to_end_s'])} ({how})."
+    text += (
+        f" The figures are in `{DEFAULT_RUN}/eval.json` (beside it `config.json`, "
+        "`metrics.jsonl` and `run.json`, the command and commit)."
     )
     return _wrap(text)
 

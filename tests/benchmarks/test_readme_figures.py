@@ -17,7 +17,9 @@ from benchmarks import paper, readme_figures
 
 REPO = Path(__file__).resolve().parents[2]
 # "93, 99 and 87%", "47-71%", "45 against 6%", "76 / 66 / 57%": every number of a percentage.
-PERCENT_RUN = re.compile(r"\d+(?:(?:, | and | against | to |-| / )\d+)*%")
+# "92.4%" (one decimal) is a figure of its own.
+NUMBER = r"\d+(?:\.\d)?"
+PERCENT_RUN = re.compile(rf"{NUMBER}(?:(?:, | and | against | to |-| / ){NUMBER})*%")
 
 
 @pytest.fixture(autouse=True)
@@ -38,24 +40,25 @@ def generated():
 def percentages(text):
     """The numbers of every percentage in a text but "95% interval", a kind, not a figure."""
     text = re.sub(r"95% interval", "", text)
-    return [int(n) for run in PERCENT_RUN.findall(text) for n in re.findall(r"\d+", run)]
+    return [float(n) for run in PERCENT_RUN.findall(text) for n in re.findall(NUMBER, run)]
 
 
 def rates_in(value):
-    """Every rate in [0, 1] held anywhere in a result record, as a whole percentage."""
+    """Every rate in [0, 1] held anywhere in a result record, as a whole percentage and as one
+    with a decimal."""
     if isinstance(value, dict):
         return {p for v in value.values() for p in rates_in(v)}
     if isinstance(value, list):
         return {p for v in value for p in rates_in(v)}
     if isinstance(value, float | int) and not isinstance(value, bool) and 0 <= value <= 1:
-        return {round(100 * value)}
+        return {round(100 * value), round(100 * value, 1)}
     return set()
 
 
 # Which fields of the result files each block quotes: a percentage in it must be one of theirs.
 SUMMARY = ("success_rate", "scripted_success_rate")
 BLOCK_FIELDS = {
-    "default-run": SUMMARY,
+    "default-run": SUMMARY + ("success_rate_1000", "scripted_success_rate_1000"),
     "why-dqn": SUMMARY + ("per_seed", "curve"),
     "grid-cost": (),
     "grid-summary": SUMMARY,
@@ -119,6 +122,7 @@ def test_the_default_runs_figures_are_its_eval_json():
     minutes, seconds = divmod(round(result["train_wall_s"]), 60)
     assert f"was {minutes} min {seconds} s" in block
     assert f"scores {round(100 * result['scripted_success_rate'])}%" in block
+    assert f"policy scores {100 * result['success_rate_1000']:.1f}%" in block
     with open(f"{readme_figures.DEFAULT_RUN}/run.json") as f:
         assert json.load(f)["command"] in " ".join(block.split())
 
