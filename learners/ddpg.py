@@ -61,6 +61,7 @@ class DDPGConfig:
         target_smoothing: TD3 target policy smoothing.
         target_noise: std of the smoothing noise (units of the bound).
         target_noise_clip: clip of the smoothing noise (units of the bound).
+        critic_layer_norm: LayerNorm in the critics' hidden layers (not in the paper).
     """
 
     gamma: float = 0.99
@@ -83,6 +84,7 @@ class DDPGConfig:
     target_smoothing: bool = False
     target_noise: float = 0.2
     target_noise_clip: float = 0.5
+    critic_layer_norm: bool = False
 
     def __post_init__(self):
         check_range("gamma", self.gamma, 0.0, 1.0, low_open=True)
@@ -113,6 +115,7 @@ class DDPGConfig:
         check_choice("target_smoothing", self.target_smoothing, (False, True))
         check_range("target_noise", self.target_noise, 0.0, _INF, high_open=True)
         check_range("target_noise_clip", self.target_noise_clip, 0.0, _INF, high_open=True)
+        check_choice("critic_layer_norm", self.critic_layer_norm, (False, True))
 
 
 def td3_config(**overrides) -> DDPGConfig:
@@ -184,7 +187,7 @@ def make_ddpg(
         A Learner; actions are float32 (num_actors, A).
     """
     actor = Actor(action_dim=action_dim, action_bound=action_bound, hidden=config.hidden)
-    critic = Critic(hidden=config.hidden)
+    critic = Critic(hidden=config.hidden, layer_norm=config.critic_layer_norm)
     num_critics = 2 if config.twin_critics else 1
     actor_opt, critic_opt = make_optimizers(config)
     # Critic params carry a leading (num_critics,) axis on every leaf.

@@ -41,6 +41,7 @@ class DQNConfig:
         max_grad_norm: global-norm gradient clipping; None disables it.
         lr_anneal_steps: updates over which the learning rate falls linearly to a tenth;
             None keeps it constant (the paper).
+        layer_norm: LayerNorm in the Q network's hidden layers (not in the paper).
     """
 
     gamma: float = 0.99997
@@ -56,9 +57,11 @@ class DQNConfig:
     loss: str = "mse"
     max_grad_norm: float | None = None
     lr_anneal_steps: int | None = None
+    layer_norm: bool = False
 
     def __post_init__(self):
         check_range("gamma", self.gamma, 0.0, 1.0, low_open=True)
+        check_choice("layer_norm", self.layer_norm, (False, True))
         check_range("lr", self.lr, 0.0, float("inf"), low_open=True, high_open=True)
         check_range("buffer_size", self.buffer_size, 1, float("inf"), high_open=True)
         check_range("batch_size", self.batch_size, 1, float("inf"), high_open=True)
@@ -106,7 +109,7 @@ def make_dqn(config: DQNConfig, obs_dim: int, num_actions: int = 9) -> Learner:
     Returns:
         A Learner; actions are int32 (num_actors,).
     """
-    network = QNetwork(num_actions=num_actions, hidden=config.hidden)
+    network = QNetwork(num_actions=num_actions, hidden=config.hidden, layer_norm=config.layer_norm)
     optimizer = make_optimizer(config.lr, config.max_grad_norm, config.lr_anneal_steps)
 
     def init(key: jax.Array, obs_example: jax.Array, num_actors: int) -> LearnerState:

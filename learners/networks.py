@@ -28,17 +28,23 @@ class MLP(nn.Module):
         out: width of the output layer.
         out_init_scale: if set, the output layer's weights and biases are drawn from
             U(-out_init_scale, out_init_scale); otherwise flax defaults (lecun normal, zero bias).
+        layer_norm: LayerNorm between each hidden Dense and its ReLU (PQN, CrossQ and FastTD3
+            rely on it to keep bootstrapped targets from drifting).
     """
 
     hidden: Sequence[int]
     out: int
     out_init_scale: float | None = None
+    layer_norm: bool = False
 
     @nn.compact
     def __call__(self, x: jax.Array) -> jax.Array:
         """Maps (..., D) to (..., out)."""
         for width in self.hidden:
-            x = nn.relu(nn.Dense(width)(x))
+            x = nn.Dense(width)(x)
+            if self.layer_norm:
+                x = nn.LayerNorm()(x)
+            x = nn.relu(x)
         if self.out_init_scale is None:
             return nn.Dense(self.out)(x)
         init = _uniform(self.out_init_scale)
@@ -50,10 +56,11 @@ class QNetwork(nn.Module):
 
     num_actions: int
     hidden: Sequence[int] = DQN_HIDDEN
+    layer_norm: bool = False
 
     @nn.compact
     def __call__(self, obs: jax.Array) -> jax.Array:
-        return MLP(tuple(self.hidden), self.num_actions)(obs)
+        return MLP(tuple(self.hidden), self.num_actions, layer_norm=self.layer_norm)(obs)
 
 
 class Actor(nn.Module):
@@ -75,8 +82,9 @@ class Critic(nn.Module):
 
     hidden: Sequence[int] = DDPG_HIDDEN
     out_init_scale: float | None = LILLICRAP_FINAL_INIT
+    layer_norm: bool = False
 
     @nn.compact
     def __call__(self, obs: jax.Array, action: jax.Array) -> jax.Array:
         x = jnp.concatenate([obs, action], axis=-1)
-        return MLP(tuple(self.hidden), 1, self.out_init_scale)(x)[..., 0]
+        return MLP(tuple(self.hidden), 1, self.out_init_scale, self.layer_norm)(x)[..., 0]

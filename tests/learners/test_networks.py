@@ -36,3 +36,30 @@ def test_actor_bounded_and_critic_scalar():
     # Lillicrap's small final-layer init keeps initial outputs near zero
     q = critic.apply(cparams, jax.random.normal(jax.random.key(3), (50, 3)), a[:50])
     assert np.max(np.abs(np.asarray(q))) < 0.1
+
+
+def test_layer_norm_sits_between_each_hidden_layer_and_its_relu():
+    import dataclasses
+
+    from jaxswarm.learners import DDPGConfig, DQNConfig, make_ddpg, make_dqn
+
+    obs = jax.random.normal(jax.random.key(0), (5, 3))
+    plain = QNetwork(num_actions=9, hidden=(8, 8)).init(jax.random.key(1), obs)
+    normed = QNetwork(num_actions=9, hidden=(8, 8), layer_norm=True).init(jax.random.key(1), obs)
+    mlp = normed["params"]["MLP_0"]
+    assert "LayerNorm_0" not in plain["params"]["MLP_0"]
+    assert sorted(k for k in mlp if k.startswith("LayerNorm")) == ["LayerNorm_0", "LayerNorm_1"]
+    assert mlp["LayerNorm_0"]["scale"].shape == (8,)
+    # A normalised hidden layer forgets its input's scale: Q(10 x) = Q(x) when the first Dense
+    # has no bias (zero at init).
+    net = QNetwork(num_actions=9, hidden=(8, 8), layer_norm=True)
+    np.testing.assert_allclose(
+        net.apply(normed, 10 * obs), net.apply(normed, obs), rtol=1e-4, atol=1e-5
+    )
+    # the config fields reach the networks the learners build
+    dqn = make_dqn(DQNConfig(hidden=(8,), layer_norm=True), obs_dim=3)
+    assert "LayerNorm_0" in dqn.init(jax.random.key(0), jnp.zeros(3), 1).params["params"]["MLP_0"]
+    config = dataclasses.replace(DDPGConfig(hidden=(8,)), critic_layer_norm=True)
+    params = make_ddpg(config, obs_dim=3).init(jax.random.key(0), jnp.zeros(3), 1).params
+    assert "LayerNorm_0" in params["critic"]["params"]["MLP_0"]
+    assert "LayerNorm_0" not in params["actor"]["params"]["MLP_0"]
