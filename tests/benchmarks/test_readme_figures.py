@@ -34,6 +34,7 @@ def generated():
         readme_figures.load_run(readme_figures.DEFAULT_RUN),
         readme_figures.load_run(readme_figures.SCRIPTED_NO_OBSTACLES),
         readme_figures.load_gsp_forms(),
+        readme_figures.load_levers(),
     )
 
 
@@ -65,12 +66,20 @@ BLOCK_FIELDS = {
     "scripted": SUMMARY,
     "three-seeds": ("per_seed", "curve"),
     "gsp-forms": ("success_rate", "success_per_seed"),
+    "levers": (
+        "success_rate",
+        "per_seed",
+        "success_rate_1000",
+        "per_seed_1000",
+        "scripted_success_rate_1000",
+    ),  # fmt: skip
 }
 
 
 def recorded_percentages(fields):
     """Whole percentages of the given fields of every result file (cells and CLI runs)."""
     paths = glob.glob("benchmarks/results/paper*/*.json")
+    paths += glob.glob(f"{readme_figures.LEVERS}/*/eval.json")
     paths += [
         f"{readme_figures.DEFAULT_RUN}/eval.json",
         f"{readme_figures.SCRIPTED_NO_OBSTACLES}/eval.json",
