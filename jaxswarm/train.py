@@ -193,9 +193,11 @@ def make_train(config: TrainConfig) -> Trainer:
             env.step_no_reset, in_axes=(0, 0, None)
         )(carry.env_state, delta, params)
         done = terminated | truncated
-        episodes = carry.episodes + jnp.sum(done, dtype=jnp.int32)
+        ended = jnp.sum(done, dtype=jnp.int32)
+        episodes = carry.episodes + ended
         # New episodes start with the curriculum's opening that counts this tick's endings.
-        reset_params = env_params.replace(gate_opening=opening(episodes))
+        next_opening = opening(episodes)
+        reset_params = env_params.replace(gate_opening=next_opening)
         obs, env_state, info = jax.vmap(env.auto_reset, in_axes=(0, 0, 0, 0, 0, None))(
             jax.random.split(key_reset, num_envs), done, final_obs, env_state, info, reset_params
         )
@@ -241,7 +243,7 @@ def make_train(config: TrainConfig) -> Trainer:
             gsp_state = gsp.reset_exploration(gsp_state, done)
         stats = carry.stats
         stats = ChunkStats(
-            episodes=stats.episodes + jnp.sum(done, dtype=jnp.int32),
+            episodes=stats.episodes + ended,
             successes=stats.successes + jnp.sum(terminated, dtype=jnp.int32),
             reward=stats.reward + jnp.sum(reward * info.attached),
             attached_ticks=stats.attached_ticks + jnp.sum(info.attached, dtype=jnp.int32),
@@ -255,7 +257,7 @@ def make_train(config: TrainConfig) -> Trainer:
             env_state=env_state,
             obs=obs,
             team=info.team,
-            gate_opening=opening(episodes),
+            gate_opening=next_opening,
             episodes=episodes,
             tick=carry.tick + 1,
             key=key,

@@ -28,6 +28,7 @@ than predicting 0 at the default label scale.
 """
 
 import dataclasses
+import functools
 import math
 from collections.abc import Callable
 from typing import NamedTuple
@@ -214,9 +215,9 @@ def _add(state: GSPState, sample: GSPSample, mask: jax.Array, num_robots: int) -
     return state.replace(buffer=replay_add(state.buffer, sample, mask))
 
 
-def _prediction_mse(predict_with, actor_params, batch: GSPSample) -> jax.Array:
-    """Error of the deterministic prediction on a batch: the metric every mode reports."""
-    return jnp.mean(jnp.square(predict_with(actor_params, batch.inputs) - batch.label))
+def _prediction_mse(predict, state: GSPState, batch: GSPSample) -> jax.Array:
+    """Error of `state`'s deterministic prediction on a batch: the metric every mode reports."""
+    return jnp.mean(jnp.square(predict(state, batch.inputs) - batch.label))
 
 
 def _make_one_step_gsp(config: GSPConfig, num_robots: int) -> GSP:
@@ -299,7 +300,7 @@ def _make_one_step_gsp(config: GSPConfig, num_robots: int) -> GSP:
             )
             metrics = {"mse_loss": loss}
         # Error of the (pre-update) deterministic prediction, comparable across modes.
-        metrics["prediction_mse"] = _prediction_mse(predict_with, state.params["actor"], batch)
+        metrics["prediction_mse"] = _prediction_mse(predict, state, batch)
         new_state = state.replace(params=params, opt_state=opt_state, step=state.step + 1)
         return new_state, metrics
 
@@ -308,7 +309,7 @@ def _make_one_step_gsp(config: GSPConfig, num_robots: int) -> GSP:
         predict=predict,
         act=act,
         reset_exploration=reset_exploration,
-        add=lambda state, sample, mask: _add(state, sample, mask, num_robots),
+        add=functools.partial(_add, num_robots=num_robots),
         update=update,
     )
 
@@ -373,7 +374,7 @@ def _make_paper_gsp(config: GSPConfig, num_robots: int) -> GSP:
             "critic_loss": ddpg_metrics["critic_loss"],
             "actor_loss": ddpg_metrics["actor_loss"],
             "reward_mean": jnp.mean(transitions.reward),
-            "prediction_mse": jnp.mean(jnp.square(predict(state, batch.inputs) - batch.label)),
+            "prediction_mse": _prediction_mse(predict, state, batch),
         }
         return from_learner(state, learner), metrics
 
@@ -382,6 +383,6 @@ def _make_paper_gsp(config: GSPConfig, num_robots: int) -> GSP:
         predict=predict,
         act=act,
         reset_exploration=reset_exploration,
-        add=lambda state, sample, mask: _add(state, sample, mask, num_robots),
+        add=functools.partial(_add, num_robots=num_robots),
         update=update,
     )
