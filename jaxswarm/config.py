@@ -39,6 +39,7 @@ class TrainConfig:
       lr_anneal: the learner's learning rates fall linearly to a tenth over the run's updates.
       store_terminal: keep the transitions that reach the goal (False: drop them, as the
         authors' code does).
+      n_step: the replay stores n-step returns (1: one-step, the paper), cut at episode ends.
     """
 
     algo: str = "td3"
@@ -59,6 +60,7 @@ class TrainConfig:
     eval_every: int = 0
     lr_anneal: bool = False
     store_terminal: bool = True
+    n_step: int = 1
     env: EnvParams = dataclasses.field(default_factory=EnvParams)
     dqn: DQNConfig = dataclasses.field(default_factory=DQNConfig)
     ddqn: DQNConfig = dataclasses.field(default_factory=lambda: DQNConfig(double=True))
@@ -82,6 +84,7 @@ class TrainConfig:
         _int_at_least("chunk_ticks", self.chunk_ticks, 1)
         _int_at_least("gate_every", self.gate_every, 1)
         _int_at_least("eval_every", self.eval_every, 0)
+        _int_at_least("n_step", self.n_step, 1)
         if not self.reward_scale > 0:
             raise ValueError(f"reward_scale={self.reward_scale} is out of range; allowed > 0")
         if not self.gsp_label_scale > 0:

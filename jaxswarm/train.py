@@ -22,14 +22,18 @@ from jaxswarm.learners import (
     GSPSample,
     GSPState,
     LearnerState,
+    NStepWindow,
     ReplayState,
     Transition,
     make_ddpg,
     make_dqn,
     make_gsp,
+    nstep_transition,
     replay_add,
     replay_init,
     replay_sample,
+    window_init,
+    window_push,
 )
 
 
@@ -61,6 +65,9 @@ class TrainCarry:
     tick: jax.Array  # () int32 ticks done
     key: jax.Array
     stats: ChunkStats
+    # the last n_step ticks of one-step transitions; None (no leaves) when n_step is 1, so
+    # that one-step checkpoints keep their layout
+    window: NStepWindow | None = None
 
 
 def _zero_stats():
@@ -142,6 +149,11 @@ def make_train(config: TrainConfig) -> Trainer:
             jax.random.split(key_env, num_envs), params
         )
         team = jax.vmap(env.team_view, in_axes=(0, None))(env_state, params)
+        window = None
+        if config.n_step > 1:
+            window = window_init(
+                jax.tree.map(lambda x: jnp.stack([x] * num_actors), example), config.n_step
+            )
         return TrainCarry(
             learner=learner_state,
             replay=replay_init(example, config.learner.buffer_size),
@@ -154,6 +166,7 @@ def make_train(config: TrainConfig) -> Trainer:
             tick=jnp.zeros((), jnp.int32),
             key=key,
             stats=_zero_stats(),
+            window=window,
         )
 
     def learn(key, carry: TrainCarry):
@@ -218,6 +231,10 @@ def make_train(config: TrainConfig) -> Trainer:
             terminated=jnp.repeat(terminated, num_robots),
             num_steps=jnp.ones((num_actors,), jnp.int32),
         )
+        window = carry.window
+        if config.n_step > 1:
+            window = window_push(window, transitions, stored, jnp.repeat(done, num_robots))
+            transitions, stored = nstep_transition(window, config.learner.gamma)
         replay = replay_add(carry.replay, transitions, stored)
         if use_gsp:
             # The label of the broadcasts before the step is the heading change over it.
@@ -262,6 +279,7 @@ def make_train(config: TrainConfig) -> Trainer:
             tick=carry.tick + 1,
             key=key,
             stats=stats,
+            window=window,
         )
         return carry, None
 

@@ -17,6 +17,7 @@ from .exploration import (
 from .gsp import GSP, GSPConfig, GSPSample, GSPState, gsp_reward, make_gsp
 from .losses import double_q_learning_td_error, q_learning_td_error, td_error, td_loss
 from .networks import MLP, Actor, Critic, QNetwork
+from .nstep import NStepWindow, nstep_transition, window_init, window_push
 from .replay import (
     ReplayState,
     Transition,
@@ -29,6 +30,7 @@ from .replay import (
 __all__ = [
     "GSP",
     "MLP",
+    "NStepWindow",
     "Actor",
     "Critic",
     "DDPGConfig",
@@ -51,6 +53,7 @@ __all__ = [
     "make_dqn",
     "make_gsp",
     "make_transition",
+    "nstep_transition",
     "ou_init",
     "ou_reset",
     "ou_step",
@@ -61,4 +64,6 @@ __all__ = [
     "td3_config",
     "td_error",
     "td_loss",
+    "window_init",
+    "window_push",
 ]

@@ -294,3 +294,32 @@ def test_gate_curriculum_opens_new_episodes_at_the_stage_just_reached():
             np.testing.assert_allclose(opening_of(carry.env_state.layout)[new], expected, atol=1e-5)
             seen.append(round(expected, 1))
     assert seen == [7.7, 5.7, 4.0, 4.0]
+
+
+def test_n_step_replay_holds_discounted_sums_of_the_one_step_rows():
+    # Before learning starts the replay does not change the actions: both runs act alike.
+    fields = {"learning_starts": 100, "env.max_steps": 4}
+    one = make_train(tiny("ddqn", "ic", **fields))
+    two = make_train(tiny("ddqn", "ic", n_step=2, **fields))
+    run = lambda t: jax.jit(lambda k: t.run_chunk(t.init(k), 6))(jax.random.key(3))
+    single, double = run(one).replay, run(two).replay
+    actors, gamma = 2 * 4, one.config.learner.gamma
+    # Ticks 0..5 with 4-tick episodes: the 2-step rows start at ticks 0..4; those of tick 3
+    # are cut to one step by the time limit, and the ones of tick 4 start a new episode.
+    assert int(double.size) == int(single.size) - actors
+    r1, r2 = np.asarray(single.data.reward), np.asarray(double.data.reward)
+    steps = np.asarray(double.data.num_steps)
+    for t in (0, 1, 2, 4):
+        rows = slice(t * actors, (t + 1) * actors)
+        after = slice((t + 1) * actors, (t + 2) * actors)
+        np.testing.assert_allclose(r2[rows], r1[rows] + gamma * r1[after], rtol=1e-5)
+        np.testing.assert_array_equal(steps[rows], 2)
+        np.testing.assert_array_equal(
+            np.asarray(double.data.next_obs[rows]), np.asarray(single.data.next_obs[after])
+        )
+    cut = slice(3 * actors, 4 * actors)
+    np.testing.assert_array_equal(r2[cut], r1[cut])
+    np.testing.assert_array_equal(steps[cut], 1)
+    np.testing.assert_array_equal(
+        np.asarray(double.data.next_obs[cut]), np.asarray(single.data.next_obs[cut])
+    )
