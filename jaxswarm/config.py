@@ -39,6 +39,9 @@ class TrainConfig:
       lr_anneal: the learner's learning rates fall linearly to a tenth over the run's updates.
       store_terminal: keep the transitions that reach the goal (False: drop them, as the
         authors' code does).
+      policy_ema_tau: the greedy policy (evaluation, the saved result) acts with a Polyak
+        average of the learner's params, moved this fraction towards them every tick; None
+        acts with the last iterate (the paper). Exploration always acts with the last iterate.
       n_step: the replay stores n-step returns (1: one-step, the paper), cut at episode ends.
     """
 
@@ -61,6 +64,7 @@ class TrainConfig:
     lr_anneal: bool = False
     store_terminal: bool = True
     n_step: int = 1
+    policy_ema_tau: float | None = None
     env: EnvParams = dataclasses.field(default_factory=EnvParams)
     dqn: DQNConfig = dataclasses.field(default_factory=DQNConfig)
     ddqn: DQNConfig = dataclasses.field(default_factory=lambda: DQNConfig(double=True))
@@ -85,6 +89,10 @@ class TrainConfig:
         _int_at_least("gate_every", self.gate_every, 1)
         _int_at_least("eval_every", self.eval_every, 0)
         _int_at_least("n_step", self.n_step, 1)
+        if self.policy_ema_tau is not None and not 0.0 < self.policy_ema_tau <= 1.0:
+            raise ValueError(
+                f"policy_ema_tau={self.policy_ema_tau!r} is out of range; allowed None or (0, 1]"
+            )
         if not self.reward_scale > 0:
             raise ValueError(f"reward_scale={self.reward_scale} is out of range; allowed > 0")
         if not self.gsp_label_scale > 0:

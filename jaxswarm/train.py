@@ -11,8 +11,10 @@ checkpoint between chunks.
 import dataclasses
 from typing import NamedTuple
 
+import chex
 import jax
 import jax.numpy as jnp
+import optax
 from flax import struct
 
 from jaxswarm import evaluation, methods
@@ -68,6 +70,9 @@ class TrainCarry:
     # the last n_step ticks of one-step transitions; None (no leaves) when n_step is 1, so
     # that one-step checkpoints keep their layout
     window: NStepWindow | None = None
+    # a Polyak average of the learner's params, which the greedy policy acts with; None when
+    # policy_ema_tau is None
+    policy_ema: chex.ArrayTree | None = None
 
 
 def _zero_stats():
@@ -167,6 +172,7 @@ def make_train(config: TrainConfig) -> Trainer:
             key=key,
             stats=_zero_stats(),
             window=window,
+            policy_ema=None if config.policy_ema_tau is None else learner_state.params,
         )
 
     def learn(key, carry: TrainCarry):
@@ -256,6 +262,11 @@ def make_train(config: TrainConfig) -> Trainer:
             ready, learn, skip, key_learn, carry
         )
         learner_state = learner.reset_exploration(learner_state, jnp.repeat(done, num_robots))
+        policy_ema = carry.policy_ema
+        if config.policy_ema_tau is not None:
+            policy_ema = optax.incremental_update(
+                learner_state.params, policy_ema, config.policy_ema_tau
+            )
         if use_gsp:
             gsp_state = gsp.reset_exploration(gsp_state, done)
         stats = carry.stats
@@ -280,6 +291,7 @@ def make_train(config: TrainConfig) -> Trainer:
             key=key,
             stats=stats,
             window=window,
+            policy_ema=policy_ema,
         )
         return carry, None
 
@@ -292,12 +304,16 @@ def make_train(config: TrainConfig) -> Trainer:
         return run_chunk(init(key), config.total_ticks)
 
     def policy(carry: TrainCarry):
-        """Greedy policy of a (single-seed) carry, as evaluation.Policy."""
+        """Greedy policy of a (single-seed) carry, as evaluation.Policy: the learner's own
+        params, or their Polyak average when the config keeps one."""
+        state = carry.learner
+        if carry.policy_ema is not None:
+            state = state.replace(params=carry.policy_ema)
 
         def act(obs, team):
             prediction = gsp_prediction(carry.gsp, team.broadcast[None])[0]
             x = methods.policy_input(config.method, obs, team, prediction)
-            return wheel_delta(learner.policy(carry.learner, x))
+            return wheel_delta(learner.policy(state, x))
 
         return act
 

@@ -323,3 +323,26 @@ def test_n_step_replay_holds_discounted_sums_of_the_one_step_rows():
     np.testing.assert_array_equal(
         np.asarray(double.data.next_obs[cut]), np.asarray(single.data.next_obs[cut])
     )
+
+
+def test_greedy_policy_acts_with_the_polyak_average_of_the_params():
+    tau = 0.25
+    trainer = make_train(
+        tiny("dqn", "ic", learning_starts=2, policy_ema_tau=tau, **{"dqn.lr": 0.05})
+    )
+    one_tick = jax.jit(lambda c: trainer.run_chunk(c, 1))
+    carry = jax.jit(trainer.init)(jax.random.key(1))
+    average = carry.learner.params
+    for _ in range(5):
+        carry = one_tick(carry)
+        average = jax.tree.map(lambda a, p: (1 - tau) * a + tau * p, average, carry.learner.params)
+    chex.assert_trees_all_close(carry.policy_ema, average, rtol=1e-6)
+    assert not leaves_equal(carry.policy_ema, carry.learner.params)  # it lags the params
+    # The greedy policy is the averaged network's: the same as a carry whose own params are
+    # the average and which keeps none.
+    team = jax.tree.map(lambda x: x[0], carry.team)
+    obs = jax.random.normal(jax.random.key(2), (4, 31))  # one team of 4 robots
+    as_own = carry.replace(learner=carry.learner.replace(params=average), policy_ema=None)
+    np.testing.assert_array_equal(
+        trainer.policy(carry)(obs, team), trainer.policy(as_own)(obs, team)
+    )
