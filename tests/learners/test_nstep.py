@@ -37,7 +37,7 @@ def test_full_chain_is_the_discounted_sum_with_the_last_next_obs():
     # The first two pushes only fill the window: nothing is stored yet.
     for _, mask in emitted[:2]:
         assert not np.any(mask)
-    for start, (transition, mask) in zip((0, 1), emitted[2:]):
+    for start, (transition, mask) in zip((0, 1), emitted[2:], strict=True):
         assert np.all(mask)
         rewards = np.array([start + 1, start + 2, start + 3], np.float32)
         expected = rewards @ np.array([1.0, GAMMA, GAMMA**2], np.float32)
