@@ -102,6 +102,28 @@ def make_config(args, algo=None):
     return config
 
 
+RECENT_CHUNKS = 5  # the progress bar's training success pools this many chunks
+
+
+def recent_training_success(rows, num_chunks=RECENT_CHUNKS):
+    """(rate, low, high, episodes) over the last chunks' finished episodes, or None.
+
+    One chunk holds about one episode per environment, too few for a rate worth showing;
+    pooling a few chunks and giving an interval says how far to
+    trust it (Wilson's 95% interval, which stays honest at 0% and 100%). The rate is of the
+    exploring policy, on fresh random layouts.
+    """
+    recent = rows[-num_chunks:]
+    episodes = sum(sum(r["episodes"]) for r in recent)
+    if episodes == 0:
+        return None
+    rate = sum(r["train_success"] * sum(r["episodes"]) for r in recent) / episodes
+    z2 = 1.96**2 / episodes
+    centre = (rate + z2 / 2) / (1 + z2)
+    half = (z2 * rate * (1 - rate) + z2**2 / 4) ** 0.5 / (1 + z2)
+    return rate, centre - half, centre + half, episodes
+
+
 def _progress(done, start_done, total, start, stats_line):
     """One line, redrawn: ticks, ticks per second, time left, recent training success."""
     elapsed = time.time() - start
@@ -181,6 +203,27 @@ def _drop_rows_after(metrics_path, tick):
         os.replace(metrics_path + ".tmp", metrics_path)
 
 
+def _read_rows(metrics_path):
+    if not os.path.isfile(metrics_path):
+        return []
+    with open(metrics_path) as f:
+        return [json.loads(line) for line in f if line.strip()]
+
+
+def _recent_line(rows, record):
+    recent = recent_training_success(rows)
+    line = f"reward {record['mean_reward']:.3f}"
+    if recent is not None:
+        rate, low, high, episodes = recent
+        line = (
+            f"exploring: success {rate:.0%} ({low:.0%}-{high:.0%}, last {episodes} episodes)  "
+            + line
+        )
+    if "eval_success" in record:
+        line += f"  greedy on test layouts {record['eval_success']:.0%}"
+    return line
+
+
 def run_training(args, out):
     import jax
     import numpy as np
@@ -243,6 +286,7 @@ def run_training(args, out):
     )
     start = time.time()
     start_done = done
+    rows = _read_rows(metrics_path)
     if not args.no_progress:
         sys.stderr.write("compiling the training program...\n")
     while done < total:
@@ -281,12 +325,9 @@ def run_training(args, out):
         with open(metrics_path, "a") as f:
             f.write(json.dumps(record) + "\n")
         checkpoint.save(ckpt_dir, done, carries)
-        recent = (
-            f"train success {record['train_success']:.0%} "
-            f"({int(np.sum(episodes))} ep)  reward {record['mean_reward']:.3f}"
-        )
+        rows.append(record)
         if not args.no_progress:
-            _progress(done, start_done, total, start, recent)
+            _progress(done, start_done, total, start, _recent_line(rows, record))
     if not args.no_progress:
         sys.stderr.write("\n")
 

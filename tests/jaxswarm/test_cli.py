@@ -180,3 +180,22 @@ def test_scripted_baseline_reports_its_success(tmp_path):
     assert report["episodes_1000"] == 2 and report["success_rate_1000"] == 1.0
     assert 100 < report["mean_length"] < 2500  # it crossed the arena, inside the time limit
     assert_drawn(os.path.join(out, "trajectories.png"), TRAJECTORY_COLOUR)
+
+
+def test_progress_pools_the_last_chunks_episodes_with_an_interval():
+    from jaxswarm.run import recent_training_success
+
+    assert recent_training_success([{"episodes": [0], "train_success": 0.0}]) is None
+    old = [{"episodes": [50], "train_success": 0.0}] * 3  # outside the window
+    recent = [
+        {"episodes": [30, 10], "train_success": 1.0},  # two seeds: 40 episodes, 40 successes
+        {"episodes": [60], "train_success": 0.5},
+    ]
+    rate, low, high, episodes = recent_training_success(old + recent, num_chunks=2)
+    assert episodes == 100
+    assert rate == pytest.approx(0.7)
+    # Wilson's interval for 70 of 100, as tabulated: 0.604 to 0.781.
+    assert (low, high) == pytest.approx((0.6040, 0.7810), abs=5e-4)
+    # At 0 of 32 it is not the empty 0%-0% of the normal approximation.
+    _, low, high, _ = recent_training_success([{"episodes": [32], "train_success": 0.0}])
+    assert low == 0.0 and high == pytest.approx(0.1072, abs=5e-4)
