@@ -84,7 +84,9 @@ SEED_COST = 1.0
 EVAL_EVERY_CHUNKS = 3  # 3 chunks of 2000 ticks
 
 
-def cell(part, algo, method, obstacles, robots=4, failures=False, extra=None, budget=1):
+def cell(
+    part, algo, method, obstacles, robots=4, failures=False, extra=None, budget=1, preset="fast"
+):
     """One grid cell; `budget` multiplies the grid's training ticks for it."""
     name = f"{part}-{algo}-{method}-{obstacles}-n{robots}" + ("-fail" if failures else "")
     if extra:
@@ -99,6 +101,7 @@ def cell(part, algo, method, obstacles, robots=4, failures=False, extra=None, bu
         "failures": failures,
         "extra": extra or {},
         "budget": budget,
+        "preset": preset,
     }
 
 
@@ -234,6 +237,8 @@ def cell_argv(c, ticks, seeds, out):
     ]
     if c["failures"]:
         argv.append("--failures")
+    if c.get("preset"):  # grid cells use the CLI's fast preset; other benchmarks name theirs
+        argv += ["--preset", c["preset"]]
     for key, value in c["extra"].items():
         argv += ["--set", f"{key}={value}"]
     return argv

@@ -1,4 +1,4 @@
-"""Typed, frozen run configuration: defaults are the paper's; `fast_config` is the CLI's default.
+"""Typed, frozen run configuration: defaults are the paper's; `strong_config` is the CLI's default.
 
 Every field can be set from the command line as `--set section.field=value` (see `override`).
 """
@@ -154,7 +154,7 @@ _FAST_Q_LEARNING = dict(
 
 
 def fast_config(**fields) -> TrainConfig:
-    """The CLI's default: what makes this task learnable in minutes on two CPU cores.
+    """What makes this task learnable in minutes on two CPU cores (the paper grid's preset).
 
     Each deviation from the paper is a field; docs/FIDELITY.md lists them with the reasons: the
     "push" reward with a time penalty instead of the paper's direction-only reward, a wheel
@@ -176,13 +176,35 @@ def fast_config(**fields) -> TrainConfig:
     return override(base, fields) if fields else base
 
 
+def strong_config(**fields) -> TrainConfig:
+    """The CLI's default: the fast preset plus what the lever runs of benchmarks/README.md
+    showed to learn more from each update, and a longer budget that still fits the 2-core
+    machine's minutes (docs/FIDELITY.md lists every field that departs from the paper).
+
+    Over the fast preset: 3-step returns, LayerNorm in the Q network and the critics, a
+    Polyak average of the params for the greedy (reported) policy, and 80k ticks.
+    """
+    base = fast_config(
+        n_step=3,
+        policy_ema_tau=1e-3,
+        total_ticks=80_000,
+        **{
+            "dqn.layer_norm": True,
+            "ddqn.layer_norm": True,
+            "ddpg.critic_layer_norm": True,
+            "td3.critic_layer_norm": True,
+        },
+    )
+    return override(base, fields) if fields else base
+
+
 def paper_config(**fields) -> TrainConfig:
     """The paper's hyperparameters and reward (SPEC sections 4 and 9), one environment."""
     base = TrainConfig()
     return override(base, fields) if fields else base
 
 
-PRESETS = {"fast": fast_config, "paper": paper_config}
+PRESETS = {"strong": strong_config, "fast": fast_config, "paper": paper_config}
 
 
 def _convert(text: str, current: Any, name: str):

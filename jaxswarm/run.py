@@ -1,6 +1,7 @@
 """Command line: train (or evaluate the scripted baseline) and write results.
 
-    python -m jaxswarm.run                       # DQN + GSP on 2 cylinders, the fast preset
+    python -m jaxswarm.run                       # DQN + GSP on 2 cylinders, the strong preset
+    python -m jaxswarm.run --preset fast         # the paper grid's shorter preset
     python -m jaxswarm.run --algo ddqn --method ic --obstacles 4 --seeds 3
     python -m jaxswarm.run --preset paper --steps 20000
     python -m jaxswarm.run --set td3.gamma=0.995 --set env.max_wheel_delta=0.5
@@ -39,7 +40,7 @@ def build_parser():
     parser.add_argument("--envs", type=int, default=None, help="environments stepped together")
     parser.add_argument("--seeds", type=int, default=1, help="seeds, trained one after another")
     parser.add_argument("--seed", type=int, default=0, help="first seed")
-    parser.add_argument("--preset", default="fast", help="fast (default) or paper")
+    parser.add_argument("--preset", default="strong", help="strong (default), fast or paper")
     parser.add_argument(
         "--set",
         action="append",

@@ -35,6 +35,7 @@ def generated():
         readme_figures.load_run(readme_figures.SCRIPTED_NO_OBSTACLES),
         readme_figures.load_gsp_forms(),
         readme_figures.load_levers(),
+        readme_figures.load_strong(),
     )
 
 

@@ -1,0 +1,90 @@
+"""The strong preset on Table I's obstacle sets: 5-seed cells beside scripted and the paper.
+
+    python -m benchmarks.strong --list        # the cells, in the order they run
+    python -m benchmarks.strong [PATTERN ...] # run cells ("strong-dqn-*"; default: all)
+    python -m benchmarks.strong --report      # only rewrite the READMEs' generated blocks
+
+Each cell is `python -m jaxswarm.run --preset strong` with 5 seeds, on the strong preset's own
+budget, evaluated on the paper's 100 test layouts and the 1000-layout test set, and written to
+benchmarks/results/strong/<cell>.json in the paper grid's schema (benchmarks.paper.run_cell):
+a cell whose JSON exists is skipped; one interrupted half-way resumes from its run folder.
+Nothing here chooses anything on the test layouts: the preset was chosen on the validation
+layouts (benchmarks/README.md, the lever table).
+"""
+
+import argparse
+import os
+
+from benchmarks import paper
+
+ROOT = os.path.join("benchmarks", "results", "strong")
+SEEDS = 5
+# The paper's Table I: TD3-GSP, its best cell per obstacle set (percent of 100 test layouts).
+PAPER_TD3_GSP = {"2": 97, "4": 85, "gate": 84}
+# The best algorithm first, on every obstacle set; then the others, 2 cylinders first.
+ORDER = (
+    [("dqn", m, o) for o in paper.OBSTACLE_SETS for m in ("ic", "gsp")]
+    + [(a, m, "2") for a in ("ddqn", "ddpg", "td3") for m in ("ic", "gsp")]
+    + [(a, m, o) for a in ("ddqn", "ddpg", "td3") for o in ("4", "gate") for m in ("ic", "gsp")]
+)
+
+
+def cells():
+    return [paper.cell("strong", a, m, o, preset="strong") for a, m, o in ORDER]
+
+
+def ticks():
+    from jaxswarm.config import strong_config
+
+    return strong_config().total_ticks
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("patterns", nargs="*", help="cell-name patterns (default: every cell)")
+    parser.add_argument("--seeds", type=int, default=SEEDS)
+    parser.add_argument("--list", action="store_true", help="list the cells still to run")
+    parser.add_argument("--report", action="store_true", help="only rewrite the README blocks")
+    parser.add_argument("--root", default=ROOT)
+    args = parser.parse_args(argv)
+    if args.seeds < 1:
+        parser.error(f"--seeds {args.seeds} is out of range; allowed >= 1")
+    os.makedirs(args.root, exist_ok=True)
+    if not args.report:
+        chosen = cells()
+        if args.patterns:
+            chosen = [
+                c
+                for c in chosen
+                if any(paper.fnmatch.fnmatchcase(c["name"], p) for p in args.patterns)
+            ]
+            if not chosen:
+                parser.error(f"{args.patterns} name no cell; --list shows them")
+        todo = [c for c in chosen if not paper.is_done(c, args.root)]
+        print(f"{len(todo)} cells to run ({ticks()} ticks x {args.seeds} seeds each)", flush=True)
+        for c in todo:
+            print(f"  {c['name']}", flush=True)
+        if args.list:
+            return 0
+        for c in todo:
+            record = paper.run_cell(c, ticks(), args.seeds, args.root)
+            print(
+                f"{c['name']}: {paper._fmt(record)} on 100 test layouts, "
+                f"{100 * record.get('success_rate_1000', float('nan')):.1f}% on 1000; "
+                f"training {record['train_wall_s'] / 60:.1f} min",
+                flush=True,
+            )
+            write_readmes(args.root)
+    write_readmes(args.root)
+    return 0
+
+
+def write_readmes(root):
+    if root == ROOT:  # the READMEs quote this benchmark's own files, never a scratch root's
+        from benchmarks import readme_figures
+
+        readme_figures.write_readmes()
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
