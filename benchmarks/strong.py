@@ -19,8 +19,6 @@ from benchmarks import paper
 
 ROOT = os.path.join("benchmarks", "results", "strong")
 SEEDS = 5
-# The paper's Table I: TD3-GSP, its best cell per obstacle set (percent of 100 test layouts).
-PAPER_TD3_GSP = {"2": 97, "4": 85, "gate": 84}
 # The best algorithm first, on every obstacle set; then the others, 2 cylinders first.
 ORDER = (
     [("dqn", m, o) for o in paper.OBSTACLE_SETS for m in ("ic", "gsp")]

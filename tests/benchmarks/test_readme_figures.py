@@ -73,7 +73,12 @@ BLOCK_FIELDS = {
         "success_rate_1000",
         "per_seed_1000",
         "scripted_success_rate_1000",
+        # validation.json's fields
+        "scripted_success_rate",
+        "success_rate_last_iterate",
     ),  # fmt: skip
+    "strong": SUMMARY
+    + ("per_seed", "success_rate_1000", "per_seed_1000", "scripted_success_rate_1000", "paper"),
 }
 
 
@@ -81,6 +86,8 @@ def recorded_percentages(fields):
     """Whole percentages of the given fields of every result file (cells and CLI runs)."""
     paths = glob.glob("benchmarks/results/paper*/*.json")
     paths += glob.glob(f"{readme_figures.LEVERS}/*/eval.json")
+    paths += glob.glob(f"{readme_figures.LEVERS}/*/validation.json")
+    paths += glob.glob(f"{readme_figures.STRONG}/*.json")
     paths += [
         f"{readme_figures.DEFAULT_RUN}/eval.json",
         f"{readme_figures.SCRIPTED_NO_OBSTACLES}/eval.json",
@@ -91,6 +98,8 @@ def recorded_percentages(fields):
             records.append(json.load(f))
     gsp_forms = readme_figures.load_gsp_forms()
     records += list(gsp_forms["forms"].values()) if gsp_forms else []
+    # The paper's own Table I, which the strong cells are set against.
+    records.append({"success_rate": 0.0, "paper": [v / 100 for v in paper.PAPER_TABLE1.values()]})
     found = set()
     for record in records:
         if "success_rate" in record:  # not a summary of another kind (paper_analysis.json)
