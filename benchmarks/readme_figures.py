@@ -15,8 +15,8 @@ import numpy as np
 
 from benchmarks.paper import (
     ALGOS,
-    PAPER_TABLE1,
     OBSTACLE_SETS,
+    PAPER_TABLE1,
     ROOT,
     SUPERSEDED,
     TABLE2_BUDGET,
