@@ -19,9 +19,10 @@ from benchmarks import paper
 
 ROOT = os.path.join("benchmarks", "results", "strong")
 SEEDS = 5
-# The best algorithm first, on every obstacle set; then the others, 2 cylinders first.
+# The best algorithm first, on every obstacle set (GSP on 2 cylinders first: seeds 0-4 of the
+# default run); then the others, 2 cylinders first.
 ORDER = (
-    [("dqn", m, o) for o in paper.OBSTACLE_SETS for m in ("ic", "gsp")]
+    [("dqn", m, o) for o in paper.OBSTACLE_SETS for m in ("gsp", "ic")]
     + [(a, m, "2") for a in ("ddqn", "ddpg", "td3") for m in ("ic", "gsp")]
     + [(a, m, o) for a in ("ddqn", "ddpg", "td3") for o in ("4", "gate") for m in ("ic", "gsp")]
 )
@@ -31,10 +32,16 @@ def cells():
     return [paper.cell("strong", a, m, o, preset="strong") for a, m, o in ORDER]
 
 
-def ticks():
+# Training ticks per algorithm: the preset's own budget, and less where a 5-seed cell of it would
+# not train within 20 minutes on the 2-core machine (a DDPG/TD3 update costs about 13 DQN ones).
+ACTOR_CRITIC_TICKS = 40_000
+
+
+def ticks(c):
     from jaxswarm.config import strong_config
 
-    return strong_config().total_ticks
+    budget = strong_config().total_ticks
+    return min(budget, ACTOR_CRITIC_TICKS) if c["algo"] in ("ddpg", "td3") else budget
 
 
 def main(argv=None):
@@ -59,13 +66,13 @@ def main(argv=None):
             if not chosen:
                 parser.error(f"{args.patterns} name no cell; --list shows them")
         todo = [c for c in chosen if not paper.is_done(c, args.root)]
-        print(f"{len(todo)} cells to run ({ticks()} ticks x {args.seeds} seeds each)", flush=True)
+        print(f"{len(todo)} cells to run, {args.seeds} seeds each", flush=True)
         for c in todo:
-            print(f"  {c['name']}", flush=True)
+            print(f"  {c['name']}: {ticks(c)} ticks", flush=True)
         if args.list:
             return 0
         for c in todo:
-            record = paper.run_cell(c, ticks(), args.seeds, args.root)
+            record = paper.run_cell(c, ticks(c), args.seeds, args.root)
             print(
                 f"{c['name']}: {paper._fmt(record)} on 100 test layouts, "
                 f"{100 * record.get('success_rate_1000', float('nan')):.1f}% on 1000; "

@@ -181,13 +181,12 @@ def strong_config(**fields) -> TrainConfig:
     showed to learn more from each update, and a longer budget that still fits the 2-core
     machine's minutes (docs/FIDELITY.md lists every field that departs from the paper).
 
-    Over the fast preset: 3-step returns, LayerNorm in the Q network and the critics, a
-    Polyak average of the params for the greedy (reported) policy, and 80k ticks.
+    Over the fast preset: 3-step returns, LayerNorm in the Q network and the critics, and
+    60k ticks, so that the gate's curriculum reaches its final opening with half the run left.
     """
     base = fast_config(
         n_step=3,
-        policy_ema_tau=1e-3,
-        total_ticks=80_000,
+        total_ticks=60_000,
         **{
             "dqn.layer_norm": True,
             "ddqn.layer_norm": True,
