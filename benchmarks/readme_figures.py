@@ -123,6 +123,18 @@ def load_run(folder):
     return records
 
 
+def _levers_of(config):
+    """The strong preset's additions to the fast one, as the README says them."""
+    words = []
+    if config.get("n_step", 1) > 1:
+        words.append(f"{config['n_step']}-step returns")
+    if config.get("dqn", {}).get("layer_norm"):
+        words.append("LayerNorm in the Q network")
+    if config.get("policy_ema_tau"):
+        words.append("a Polyak-averaged greedy policy")
+    return "".join(f", {w}" for w in words)
+
+
 def _default_run_block(run):
     if run is None:
         return (
@@ -145,8 +157,9 @@ def _default_run_block(run):
     machine = f", measured on {about['machine']}" if about.get("machine") else ""
     text = (
         f"`python -m jaxswarm.run` trains {result['algo'].upper()} with "
-        f"{result['method'].upper()} on {_OBSTACLE_WORDS[result['obstacles']]} (the fast preset: "
-        f"{config.get('num_envs')} environments, {_thousands(result['ticks'])} ticks, {reward}; "
+        f"{result['method'].upper()} on {_OBSTACLE_WORDS[result['obstacles']]} (the "
+        f"{run['config'].get('preset', 'fast')} preset: {config.get('num_envs')} environments, "
+        f"{_thousands(result['ticks'])} ticks, {reward}{_levers_of(config)}; "
         "`docs/FIDELITY.md` lists every departure from the paper and its field). "
         f"`{command}`{commit} reached {success}. Its `train_wall_s`, from the first training "
         f"chunk (whose compile it includes) to the end of the evaluations, was "

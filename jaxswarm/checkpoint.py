@@ -2,11 +2,16 @@
 
 The carry holds typed PRNG keys, which orbax cannot store: they travel as their raw key data.
 A checkpoint is written completely before it becomes the latest (orbax finalizes by renaming),
-so a run killed at any moment loses at most the ticks since its last checkpoint.
+so a run killed at any moment loses at most the ticks since its last checkpoint. Each step's
+folder then gets a list of its files' SHA-256 digests; `restore` checks it and falls back to the
+newest intact checkpoint when the latest was damaged (bytes changed, a file cut short or gone).
 """
 
 import dataclasses
+import hashlib
+import json
 import os
+import sys
 
 import jax
 import jax.numpy as jnp
@@ -48,28 +53,101 @@ def _manager(directory):
     )
 
 
+DIGESTS = "jaxswarm_sha256.json"  # in each step's folder: {relative path: SHA-256 hex digest}
+
+
+def _digests(step_dir: str) -> dict:
+    digests = {}
+    for root, _, files in os.walk(step_dir):
+        for name in files:
+            path = os.path.join(root, name)
+            relative = os.path.relpath(path, step_dir)
+            if relative == DIGESTS:
+                continue
+            with open(path, "rb") as f:
+                digests[relative] = hashlib.sha256(f.read()).hexdigest()
+    return dict(sorted(digests.items()))
+
+
+def damage(step_dir: str) -> str | None:
+    """What is wrong with a step's folder against its digests, or None when it is intact."""
+    try:
+        with open(os.path.join(step_dir, DIGESTS)) as f:
+            recorded = json.load(f)
+    except FileNotFoundError:
+        return "its checksum file is missing (the write did not finish)"
+    except ValueError:
+        return "its checksum file is unreadable"
+    found = _digests(step_dir)
+    for relative, digest in recorded.items():
+        if relative not in found:
+            return f"{relative} is missing"
+        if found[relative] != digest:
+            return f"{relative} does not match its checksum"
+    return None
+
+
 def save(directory: str, step: int, carry) -> None:
     manager = _manager(directory)
     manager.save(step, args=ocp.args.StandardSave(_to_data(carry)))
     manager.wait_until_finished()
     manager.close()
+    step_dir = os.path.join(directory, str(step))
+    # Written last and atomically: a step without it is one whose write never finished.
+    write_json_atomically(os.path.join(step_dir, DIGESTS), _digests(step_dir))
 
 
-def restore(directory: str, template):
-    """The latest checkpoint in `directory`, shaped like `template` (typed keys restored)."""
+def restore(directory: str, template, report=None):
+    """The newest intact checkpoint in `directory`, shaped like `template` (typed keys restored).
+
+    A damaged checkpoint is reported on one line (to stderr, or to `report`) and the one before
+    it is tried. Folders written before checksums existed (no step has a checksum file) are
+    restored unchecked. Raises FileNotFoundError when there is no checkpoint and ValueError when
+    none is intact.
+    """
+    if report is None:
+        report = lambda line: print(line, file=sys.stderr)  # noqa: E731
     if not os.path.isdir(directory):
         raise FileNotFoundError(f"no checkpoint folder {directory}")
     manager = _manager(directory)
-    step = manager.latest_step()
-    if step is None:
-        raise FileNotFoundError(f"no checkpoint in {directory}")
     try:
-        data = manager.restore(step, args=ocp.args.StandardRestore(_to_data(template)))
-    except Exception as error:  # orbax raises many kinds for a damaged or foreign folder
-        raise ValueError(f"checkpoint {directory}/{step} is unreadable: {error}") from None
+        steps = sorted(manager.all_steps(), reverse=True)
+        if not steps:
+            raise FileNotFoundError(f"no checkpoint in {directory}")
+        checked = any(os.path.exists(os.path.join(directory, str(s), DIGESTS)) for s in steps)
+        problems = []
+        for step in steps:
+            problem = damage(os.path.join(directory, str(step))) if checked else None
+            if problem is None:
+                try:
+                    data = manager.restore(step, args=ocp.args.StandardRestore(_to_data(template)))
+                    return _from_data(template, data)
+                except Exception as error:  # orbax raises many kinds for a damaged folder
+                    first_line = (str(error).splitlines() or [type(error).__name__])[0]
+                    problem = f"unreadable: {first_line[:200]}"
+            problems.append(f"{step}: {problem}")
+            report(
+                f"warning: checkpoint {directory}/{step} is damaged ({problem}); "
+                "trying an older one"
+            )
+        raise ValueError(f"no intact checkpoint in {directory} ({'; '.join(problems)})")
     finally:
         manager.close()
-    return _from_data(template, data)
+
+
+def write_json_atomically(path: str, record) -> None:
+    """Writes JSON to a temporary file beside `path`, then renames it over `path`: a crash or a
+    full disk leaves the previous file whole."""
+    tmp = f"{path}.tmp{os.getpid()}"
+    try:
+        with open(tmp, "w") as f:
+            json.dump(record, f, indent=2, default=str)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
 
 
 def config_from_dict(cls, values: dict):

@@ -250,7 +250,12 @@ def run_training(args, out):
         num_seeds, first_seed = args.seeds, args.seed
         with open(config_path, "w") as f:
             json.dump(
-                {"config": config.to_dict(), "seeds": num_seeds, "first_seed": first_seed},
+                {
+                    "config": config.to_dict(),
+                    "seeds": num_seeds,
+                    "first_seed": first_seed,
+                    "preset": args.preset,
+                },
                 f,
                 indent=2,
                 default=str,
