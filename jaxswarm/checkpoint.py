@@ -7,7 +7,6 @@ folder then gets a list of its files' SHA-256 digests; `restore` checks it and f
 newest intact checkpoint when the latest was damaged (bytes changed, a file cut short or gone).
 """
 
-import dataclasses
 import hashlib
 import json
 import os
@@ -16,6 +15,8 @@ import sys
 import jax
 import jax.numpy as jnp
 import orbax.checkpoint as ocp
+
+from jaxswarm.files import write_json_atomically
 
 KEEP = 2
 
@@ -133,35 +134,3 @@ def restore(directory: str, template, report=None):
         raise ValueError(f"no intact checkpoint in {directory} ({'; '.join(problems)})")
     finally:
         manager.close()
-
-
-def write_json_atomically(path: str, record) -> None:
-    """Writes JSON to a temporary file beside `path`, then renames it over `path`: a crash or a
-    full disk leaves the previous file whole."""
-    tmp = f"{path}.tmp{os.getpid()}"
-    try:
-        with open(tmp, "w") as f:
-            json.dump(record, f, indent=2, default=str)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-
-
-def config_from_dict(cls, values: dict):
-    """Rebuilds a nested frozen config dataclass from `dataclasses.asdict` output."""
-    default = cls()
-    fields = {}
-    for field in dataclasses.fields(cls):
-        if field.name not in values:
-            continue
-        value = values[field.name]
-        current = getattr(default, field.name)
-        if dataclasses.is_dataclass(current):
-            value = config_from_dict(type(current), value)
-        elif isinstance(current, tuple) and isinstance(value, list):
-            value = tuple(value)
-        fields[field.name] = value
-    return cls(**fields)

@@ -93,6 +93,15 @@ class TrainConfig:
             raise ValueError(
                 f"policy_ema_tau={self.policy_ema_tau!r} is out of range; allowed None or (0, 1]"
             )
+        # The carry counts ticks, updates and finished episodes in int32.
+        limit = 2**31 - 1
+        most_ticks = limit // max(self.num_envs, self.updates_per_tick)
+        if self.total_ticks > most_ticks:
+            raise ValueError(
+                f"total_ticks={self.total_ticks} is beyond what the int32 counters hold; allowed "
+                f"at most {most_ticks} with num_envs={self.num_envs} and "
+                f"updates_per_tick={self.updates_per_tick} (episodes and updates count to 2**31-1)"
+            )
         if not self.reward_scale > 0:
             raise ValueError(f"reward_scale={self.reward_scale} is out of range; allowed > 0")
         if not self.gsp_label_scale > 0:

@@ -19,11 +19,37 @@ import os
 import sys
 import time
 
+from jaxswarm import files
+
 USAGE_ERROR = 2
 
 
 class UsageError(Exception):
     """A mistake in the command line or its files: reported in one line, exit code 2."""
+
+
+class NonFiniteLoss(Exception):
+    """A loss became NaN or inf: the run stops on one line, exit code 3, its last checkpoint
+    the newest."""
+
+
+NON_FINITE = 3
+
+
+def _first_nonfinite_tick(trainer, carries, ticks):
+    """Replays a chunk from its start carries one tick at a time: (tick, loss name, seed
+    index, value) of the first non-finite loss. The replay is exact: same keys, same ticks."""
+    import jax
+    import numpy as np
+
+    one_tick = jax.jit(lambda c: trainer.run_chunk(c, 1))
+    for _ in range(ticks):
+        carries = [one_tick(c) for c in carries]
+        for index, c in enumerate(carries):
+            for name, value in (("TD loss", c.stats.loss), ("GSP loss", c.stats.gsp_loss)):
+                if not np.isfinite(float(value)):
+                    return int(c.tick), name, index, float(value)
+    raise AssertionError("the replayed chunk has no non-finite loss")  # not a user's mistake
 
 
 def build_parser():
@@ -168,8 +194,7 @@ def run_scripted(args, out):
         keys = evaluation.layout_keys(evaluation.TEST_1000, args.eval_large)
         report["episodes_1000"] = args.eval_large
         report["success_rate_1000"], _ = evaluate_scripted(env, params, keys=keys)
-    with open(os.path.join(out, "eval.json"), "w") as f:
-        json.dump(report, f, indent=2)
+    files.write_json_atomically(os.path.join(out, "eval.json"), report)
     plots.save_trajectories(
         os.path.join(out, "trajectories.png"),
         result,
@@ -199,9 +224,7 @@ def _drop_rows_after(metrics_path, tick):
 
     kept = [line for line in lines if keep(line)]
     if len(kept) < len(lines):
-        with open(metrics_path + ".tmp", "w") as f:
-            f.writelines(kept)
-        os.replace(metrics_path + ".tmp", metrics_path)
+        files.write_text_atomically(metrics_path, "".join(kept))
 
 
 def _read_rows(metrics_path):
@@ -248,18 +271,15 @@ def run_training(args, out):
     else:
         config = make_config(args)
         num_seeds, first_seed = args.seeds, args.seed
-        with open(config_path, "w") as f:
-            json.dump(
-                {
-                    "config": config.to_dict(),
-                    "seeds": num_seeds,
-                    "first_seed": first_seed,
-                    "preset": args.preset,
-                },
-                f,
-                indent=2,
-                default=str,
-            )
+        files.write_json_atomically(
+            config_path,
+            {
+                "config": config.to_dict(),
+                "seeds": num_seeds,
+                "first_seed": first_seed,
+                "preset": args.preset,
+            },
+        )
 
     trainer = make_train(config)
     seeds = list(range(first_seed, first_seed + num_seeds))
@@ -303,6 +323,7 @@ def run_training(args, out):
             else jax.jit(lambda c, n=ticks: trainer.run_chunk(c, n))
         )
         chunk_start = time.time()
+        chunk_first_tick = done
         carries = [step_fn(c) for c in carries]
         # Per-seed sums stacked on a leading seed axis.
         stats = jax.tree.map(lambda *x: np.stack(x), *jax.device_get([c.stats for c in carries]))
@@ -328,10 +349,26 @@ def run_training(args, out):
             rates = [float(np.mean(jax.device_get(evaluate(c).success))) for c in carries]
             record["eval_success"] = float(np.mean(rates))
             record["eval_per_seed"] = rates
-        with open(metrics_path, "a") as f:
-            f.write(json.dumps(record) + "\n")
-        checkpoint.save(ckpt_dir, done, carries)
+        losses = [record["loss"], record["gsp_mse"]]
+        if not all(np.isfinite(losses)):
+            # Nothing of this chunk is kept: the last checkpoint stays the newest.
+            if chunk_first_tick:  # the chunk again from its start, one tick at a time
+                again = checkpoint.restore(ckpt_dir, [init(jax.random.key(s)) for s in seeds])
+            else:
+                again = [init(jax.random.key(s)) for s in seeds]
+            tick, name, index, value = _first_nonfinite_tick(trainer, again, ticks)
+            kept = (
+                f"the last good checkpoint (tick {chunk_first_tick}) is kept in {ckpt_dir}"
+                if chunk_first_tick
+                else "there was no checkpoint yet"
+            )
+            raise NonFiniteLoss(
+                f"the {name} of seed {seeds[index]} became {value} at tick {tick}; training "
+                f"stopped and {kept}"
+            )
         rows.append(record)
+        files.write_lines_atomically(metrics_path, rows)
+        checkpoint.save(ckpt_dir, done, carries)
         if not args.no_progress:
             _progress(done, start_done, total, start, _recent_line(rows, record))
     if not args.no_progress:
@@ -361,8 +398,7 @@ def run_training(args, out):
         "ticks": done,
         **large,
     }
-    with open(os.path.join(out, "eval.json"), "w") as f:
-        json.dump(report, f, indent=2)
+    files.write_json_atomically(os.path.join(out, "eval.json"), report)
     rows = [json.loads(line) for line in open(metrics_path)]
     plots.save_learning_curve(
         os.path.join(out, "learning_curve.png"),
@@ -414,6 +450,33 @@ def evaluate_large(trainer, config, carries, seeds, num_episodes):
     }
 
 
+# What a run is: a resumed run takes all of it from its config.json.
+_RUN_DEFINING = ("algo", "method", "obstacles", "robots", "steps", "envs", "seeds", "seed",
+                 "preset", "set", "failures")  # fmt: skip
+
+
+def _refuse_flags_resume_cannot_honour(parser, args):
+    """--resume continues the saved run exactly; a flag that would change it is refused."""
+    given = [name for name in _RUN_DEFINING if getattr(args, name) != parser.get_default(name)]
+    if given:
+        flags = ", ".join("--" + name for name in given)
+        raise UsageError(
+            f"--resume continues the run in --out exactly as its config.json says; {flags} "
+            "would change it (start a new --out instead)"
+        )
+
+
+def _make_writable_folder(out):
+    try:
+        os.makedirs(out, exist_ok=True)
+        probe = os.path.join(out, f".write-test-{os.getpid()}")
+        with open(probe, "w"):
+            pass
+        os.remove(probe)
+    except OSError as error:
+        raise UsageError(f"--out {out!r} is not a writable folder: {error.strerror}") from None
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -423,7 +486,9 @@ def main(argv=None) -> int:
             raise UsageError("--resume needs --out, the folder of the run to continue")
         if args.robots < 1:
             raise UsageError(f"--robots {args.robots} is out of range; allowed 1..16")
-        os.makedirs(out, exist_ok=True)
+        if args.resume:
+            _refuse_flags_resume_cannot_honour(parser, args)
+        _make_writable_folder(out)
         if args.algo == "scripted":
             run_scripted(args, out)
         else:
@@ -431,6 +496,9 @@ def main(argv=None) -> int:
     except UsageError as error:
         print(f"error: {error}", file=sys.stderr)
         return USAGE_ERROR
+    except NonFiniteLoss as error:
+        print(f"error: {error}", file=sys.stderr)
+        return NON_FINITE
     except KeyboardInterrupt:
         print(
             f"\ninterrupted; the last checkpoint is in {out}/checkpoints "

@@ -8,7 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxswarm import checkpoint
+from jaxswarm import checkpoint, files
 
 
 def _carry(value):
@@ -93,9 +93,9 @@ def test_with_no_intact_checkpoint_it_refuses_and_names_each_problem(tmp_path):
 
 def test_atomic_json_write_leaves_the_old_file_when_the_write_fails(tmp_path):
     path = str(tmp_path / "eval.json")
-    checkpoint.write_json_atomically(path, {"success_rate": 0.5})
+    files.write_json_atomically(path, {"success_rate": 0.5})
     with pytest.raises(TypeError):
-        checkpoint.write_json_atomically(path, {"bad": object.__new__(_Unserialisable)})
+        files.write_json_atomically(path, {"bad": object.__new__(_Unserialisable)})
     with open(path) as f:
         assert f.read().strip().endswith("}")
     assert sorted(os.listdir(tmp_path)) == ["eval.json"]  # no temporary file left behind

@@ -29,6 +29,7 @@ from .test_train import leaves_equal
         (["--set", "td3.nope=1"], "nope"),
         (["--preset", "slow"], "preset"),
         (["--eval-large", "-1"], "eval-large"),
+        (["--steps", "10000000000"], "int32 counters hold; allowed at most 67108863"),
     ],
 )
 def test_bad_arguments_exit_2_with_one_line(tmp_path, capsys, argv, needle):
@@ -36,6 +37,44 @@ def test_bad_arguments_exit_2_with_one_line(tmp_path, capsys, argv, needle):
     err = capsys.readouterr().err.strip()
     assert code == 2
     assert needle in err and len(err.splitlines()) == 1 and "Traceback" not in err
+
+
+@pytest.mark.parametrize("out", ["/proc/no/such/folder", "a-file"])
+def test_an_unwritable_out_exits_2_with_one_line(tmp_path, capsys, out):
+    if out == "a-file":
+        out = str(tmp_path / "a-file")
+        open(out, "w").close()
+    assert main(["--out", out, "--steps", "10"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "is not a writable folder" in err and len(err.splitlines()) == 1
+
+
+def test_resume_refuses_a_flag_that_would_change_the_run(tmp_path, capsys):
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "config.json").write_text("{}")  # never read: the refusal comes first
+    assert main(["--out", str(out), "--resume", "--steps", "800", "--set", "n_step=2"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "--steps, --set would change it" in err and len(err.splitlines()) == 1
+
+
+def test_a_non_finite_loss_stops_the_run_naming_the_tick_and_keeping_the_checkpoint(
+    tmp_path, capsys
+):
+    out = tmp_path / "run"
+    # An absurd learning rate: the first updates (after tick 150) blow the Q network up.
+    argv = ["--algo", "dqn", "--method", "ic", "--steps", "300", "--envs", "2",
+            "--set", "chunk_ticks=100", "--set", "dqn.lr=1e30", "--set", "learning_starts=150",
+            "--set", "dqn.batch_size=16", "--set", "dqn.hidden=[16, 16]", "--eval-large", "0",
+            "--no-progress", "--out", str(out)]  # fmt: skip
+    assert main(argv) == 3
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1
+    assert "the TD loss of seed 0 became nan at tick 152" in err
+    assert "last good checkpoint (tick 100)" in err
+    assert os.listdir(out / "checkpoints") == ["100"]
+    assert [json.loads(line)["tick"] for line in open(out / "metrics.jsonl")] == [100]
+    assert not (out / "eval.json").exists()
 
 
 def test_resume_without_a_run_exits_2(tmp_path, capsys):

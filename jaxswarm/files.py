@@ -1,0 +1,31 @@
+"""Result files written so that a crash or a full disk never leaves half a file.
+
+Everything a run writes goes to a temporary file beside its target, is flushed to disk, and is
+then renamed over the target: readers see the old file or the new one, never a mixture.
+"""
+
+import json
+import os
+
+
+def write_text_atomically(path: str, text: str) -> None:
+    tmp = f"{path}.tmp{os.getpid()}"
+    try:
+        with open(tmp, "w") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+
+
+def write_json_atomically(path: str, record) -> None:
+    # Serialised before the file is opened: a value that cannot be written leaves nothing behind.
+    write_text_atomically(path, json.dumps(record, indent=2, default=str))
+
+
+def write_lines_atomically(path: str, records) -> None:
+    """A JSON-lines file of `records`, one per line, replacing `path` whole."""
+    write_text_atomically(path, "".join(json.dumps(r) + "\n" for r in records))
