@@ -7,6 +7,7 @@ folder then gets a list of its files' SHA-256 digests; `restore` checks it and f
 newest intact checkpoint when the latest was damaged (bytes changed, a file cut short or gone).
 """
 
+import dataclasses
 import hashlib
 import json
 import os
@@ -134,3 +135,20 @@ def restore(directory: str, template, report=None):
         raise ValueError(f"no intact checkpoint in {directory} ({'; '.join(problems)})")
     finally:
         manager.close()
+
+
+def config_from_dict(cls, values: dict):
+    """Rebuilds a nested frozen config dataclass from `dataclasses.asdict` output."""
+    default = cls()
+    fields = {}
+    for field in dataclasses.fields(cls):
+        if field.name not in values:
+            continue
+        value = values[field.name]
+        current = getattr(default, field.name)
+        if dataclasses.is_dataclass(current):
+            value = config_from_dict(type(current), value)
+        elif isinstance(current, tuple) and isinstance(value, list):
+            value = tuple(value)
+        fields[field.name] = value
+    return cls(**fields)

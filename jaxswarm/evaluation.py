@@ -73,6 +73,8 @@ VALIDATION = LayoutSet("validation", 20261216, 0x7A11, 1000)
 
 # policy(obs (N, 31), team) -> wheel changes (N, 2); deterministic at evaluation.
 Policy = Callable[[jax.Array, TeamView], jax.Array]
+# policy(key, obs (N, 31), team) -> wheel changes (N, 2): acting with exploration noise.
+StochasticPolicy = Callable[[jax.Array, jax.Array, TeamView], jax.Array]
 
 
 def layout_keys(layouts: LayoutSet, num_episodes: int | None = None) -> jax.Array:
@@ -101,14 +103,24 @@ class EpisodeResult:
     robot_path: jax.Array  # (T, N, 2)
 
 
-def run_episode(env: CollectiveTransport, params: EnvParams, policy: Policy, key) -> EpisodeResult:
-    """One episode from the layout of `key`, the policy acting until the end (no auto-reset)."""
+def run_episode(
+    env: CollectiveTransport, params: EnvParams, policy, key, stochastic: bool = False
+) -> EpisodeResult:
+    """One episode from the layout of `key`, the policy acting until the end (no auto-reset).
+
+    A `stochastic` policy takes a key first (StochasticPolicy); its keys come from a stream of
+    `key` that the layout does not use, so the layout is the same as a greedy policy's.
+    """
     obs, state = env.reset(key, params)
     team = env.team_view(state, params)
+    acting_keys = jax.random.fold_in(key, 0xAC7)
 
-    def tick(carry, _):
+    def tick(carry, t):
         obs, state, team, finished, success, length = carry
-        action = policy(obs, team)
+        if stochastic:
+            action = policy(jax.random.fold_in(acting_keys, t), obs, team)
+        else:
+            action = policy(obs, team)
         stepped = env.step_no_reset(state, action, params)
         next_obs, next_state, _, terminated, truncated, info = stepped
         # Once the episode has ended everything stays frozen until the scan's last tick.
@@ -125,15 +137,15 @@ def run_episode(env: CollectiveTransport, params: EnvParams, policy: Policy, key
 
     init = (obs, state, team, jnp.array(False), jnp.array(False), jnp.zeros((), jnp.int32))
     (_, _, _, _, success, length), (path, heading, robots) = jax.lax.scan(
-        tick, init, None, length=int(params.max_steps)
+        tick, init, jnp.arange(int(params.max_steps))
     )
     return EpisodeResult(success, length, path, heading, robots)
 
 
-def evaluate(env, params, policy: Policy, keys=None) -> EpisodeResult:
+def evaluate(env, params, policy, keys=None, stochastic: bool = False) -> EpisodeResult:
     """Runs every test layout in one batch: -> EpisodeResult with a leading episode axis."""
     keys = test_keys() if keys is None else keys
-    return jax.vmap(lambda k: run_episode(env, params, policy, k))(keys)
+    return jax.vmap(lambda k: run_episode(env, params, policy, k, stochastic))(keys)
 
 
 def success_interval(per_seed_rates) -> tuple[float, float, float]:

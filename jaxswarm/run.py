@@ -28,6 +28,13 @@ class UsageError(Exception):
     """A mistake in the command line or its files: reported in one line, exit code 2."""
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """argparse's own mistakes (an unknown flag, a missing value, a bad int) as UsageError."""
+
+    def error(self, message):
+        raise UsageError(message)
+
+
 class NonFiniteLoss(Exception):
     """A loss became NaN or inf: the run stops on one line, exit code 3, its last checkpoint
     the newest."""
@@ -53,9 +60,7 @@ def _first_nonfinite_tick(trainer, carries, ticks):
 
 
 def build_parser():
-    parser = argparse.ArgumentParser(
-        prog="python -m jaxswarm.run", description=__doc__.splitlines()[0]
-    )
+    parser = OneLineParser(prog="python -m jaxswarm.run", description=__doc__.splitlines()[0])
     # DQN by default: on this task it learns several times faster than TD3 (docs/RESULTS.md).
     parser.add_argument("--algo", default="dqn", help="dqn (default), ddqn, ddpg, td3 or scripted")
     parser.add_argument("--method", default="gsp", help="ic, gk or gsp")
@@ -479,7 +484,11 @@ def _make_writable_folder(out):
 
 def main(argv=None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except UsageError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return USAGE_ERROR
     out = args.out or os.path.join("runs", datetime.datetime.now().strftime("%Y%m%d-%H%M%S"))
     try:
         if args.resume and not args.out:

@@ -85,6 +85,8 @@ class Trainer(NamedTuple):
     run_chunk: callable  # (carry, num_ticks static) -> carry with fresh stats summed over it
     train: callable  # key -> TrainCarry after config.total_ticks
     policy: callable  # carry -> evaluation.Policy (greedy, for any environment of the config)
+    # carry -> evaluation.StochasticPolicy: acting as in training, with exploration noise
+    exploring_policy: callable
     env: CollectiveTransport
     config: TrainConfig
 
@@ -317,7 +319,24 @@ def make_train(config: TrainConfig) -> Trainer:
 
         return act
 
-    return Trainer(init, run_chunk, train, policy, env, config)
+    def exploring_policy(carry: TrainCarry):
+        """The policy as it acted in training: epsilon-greedy or Gaussian noise at the carry's
+        final exploration level. Ornstein-Uhlenbeck noise (the paper preset's DDPG/TD3) starts
+        afresh every tick: its memory belongs to the training actors, not to this team. GSP's
+        prediction is its deterministic one."""
+
+        def act(key, obs, team):
+            prediction = gsp_prediction(carry.gsp, team.broadcast[None])[0]
+            x = methods.policy_input(config.method, obs, team, prediction)
+            state = carry.learner.replace(
+                noise=jnp.zeros((x.shape[0], carry.learner.noise.shape[-1]), jnp.float32)
+            )
+            action, _ = learner.act(key, state, x, True)
+            return wheel_delta(action)
+
+        return act
+
+    return Trainer(init, run_chunk, train, policy, exploring_policy, env, config)
 
 
 def evaluate_carry(trainer: Trainer, carry: TrainCarry, keys=None, env=None):

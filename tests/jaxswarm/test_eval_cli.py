@@ -1,0 +1,67 @@
+"""`python -m jaxswarm.eval`: a saved run's policy on its own test layouts scores what eval.json
+says; on other obstacles, swarm sizes, layouts and with exploration it writes its own file."""
+
+import json
+import os
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxswarm import eval as eval_cli
+from jaxswarm import run as run_cli
+from jaxswarm.analysis import load_run
+
+TINY_RUN = [
+    "--algo", "dqn", "--method", "ic", "--steps", "40", "--envs", "2", "--seeds", "2",
+    "--set", "env.max_steps=60", "--set", "learning_starts=5", "--set", "dqn.batch_size=16",
+    "--set", "dqn.hidden=[16, 16]", "--eval-episodes", "4", "--eval-large", "0", "--no-progress",
+]  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def run_folder(tmp_path_factory):
+    out = str(tmp_path_factory.mktemp("eval") / "run")
+    assert run_cli.main(TINY_RUN + ["--out", out]) == 0
+    return out
+
+
+def _report(folder, name):
+    with open(os.path.join(folder, name)) as f:
+        return json.load(f)
+
+
+def test_the_test_layouts_again_give_the_runs_own_scores(run_folder, capsys):
+    assert eval_cli.main([run_folder, "--episodes", "4"]) == 0
+    line = capsys.readouterr().out.strip()
+    assert len(line.splitlines()) == 1 and "eval-obstacles2-robots4-test4.json" in line
+    again = _report(run_folder, "eval-obstacles2-robots4-test4.json")
+    saved = _report(run_folder, "eval.json")
+    assert again["per_seed"] == saved["per_seed"]
+    assert again["scripted_success_rate"] == saved["scripted_success_rate"]
+    for field in ("success_rate", "ci95", "episodes", "algo", "method", "obstacles"):
+        assert field in again
+
+
+def test_other_obstacles_robots_layouts_and_failures_get_their_own_file(run_folder):
+    argv = ["--obstacles", "gate", "--robots", "6", "--failures", "--layout-seed", "7"]
+    assert eval_cli.main([run_folder, *argv, "--episodes", "3"]) == 0
+    report = _report(run_folder, "eval-obstaclesgate-robots6-failures-seed7x3.json")
+    assert (report["obstacles"], report["robots"], report["failures"]) == ("gate", 6, True)
+    assert report["layout_seed"] == 7 and report["episodes"] == 3
+    assert report["trained_on"] == {"obstacles": "2", "robots": 4}
+
+
+def test_the_exploring_policy_acts_with_its_noise(run_folder):
+    trainer, stacked, _ = load_run(run_folder)
+    carry = jax.tree.map(lambda x: x[0], stacked)
+    obs = jax.random.normal(jax.random.key(0), (4, 31))
+    team = jax.tree.map(lambda x: x[0], carry.team)
+    greedy = trainer.policy(carry)(obs, team)
+    # After 35 updates epsilon is still near 1: most draws act at random.
+    draws = [trainer.exploring_policy(carry)(jax.random.key(k), obs, team) for k in range(8)]
+    assert any(not np.array_equal(d, greedy) for d in draws)
+    assert all(np.all(jnp.abs(d) <= trainer.config.env.max_wheel_delta) for d in draws)
+    assert eval_cli.main([run_folder, "--episodes", "2", "--stochastic"]) == 0
+    assert _report(run_folder, "eval-obstacles2-robots4-test2-stochastic.json")["stochastic"]
