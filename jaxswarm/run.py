@@ -304,7 +304,9 @@ def run_training(args, out):
     if args.resume:
         try:
             carries = checkpoint.restore(ckpt_dir, carries)
-        except (FileNotFoundError, ValueError) as error:
+        except FileNotFoundError:  # killed before its first checkpoint: nothing to lose
+            print(f"--resume: no checkpoint in {ckpt_dir} yet; training from tick 0", flush=True)
+        except ValueError as error:
             raise UsageError(f"--resume: {error}") from None
     done = int(carries[0].tick)
     _drop_rows_after(metrics_path, done)

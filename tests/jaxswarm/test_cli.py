@@ -2,6 +2,7 @@
 
 import json
 import os
+import random
 import signal
 import subprocess
 import sys
@@ -203,6 +204,38 @@ def test_killed_run_resumes_to_the_uninterrupted_result(reference, tmp_path):
     resume = ["--out", out, "--resume", "--eval-episodes", "3", "--eval-large", "4"]
     assert main([*resume, "--no-progress"]) == 0
     assert _metrics(out) == _metrics(reference)  # losses and rewards of every chunk
+    assert _eval(out) == _eval(reference)
+    assert leaves_equal(_seed_carry(out, 0), _seed_carry(reference, 0))
+
+
+@pytest.mark.slow
+def test_kills_at_random_moments_never_change_the_result(reference, tmp_path):
+    """kill -9 at seeded random moments of a whole run (compiling, training, writing a
+    checkpoint, evaluating, writing eval.json and the plots), resuming after each: the finished
+    run equals the uninterrupted one."""
+    out = str(tmp_path / "killed")
+    moments = random.Random(20261215)
+    kills = 0
+    for _ in range(8):
+        started = os.path.exists(os.path.join(out, "config.json"))
+        argv = [
+            "--out", out, "--resume", "--no-progress", "--eval-episodes", "3", "--eval-large", "4"
+        ] if started else [*KILLABLE, "--seed", "1", "--out", out]  # fmt: skip
+        proc = subprocess.Popen(_cli(*argv), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        try:
+            _, err = proc.communicate(timeout=moments.uniform(3.0, 30.0))
+            assert proc.returncode == 0, err.decode()[-2000:]
+            if os.path.exists(os.path.join(out, "eval.json")):
+                break
+        except subprocess.TimeoutExpired:
+            proc.send_signal(signal.SIGKILL)
+            proc.communicate()
+            kills += 1
+    else:  # the last resume runs to the end undisturbed
+        assert main(["--out", out, "--resume", "--no-progress", "--eval-episodes", "3",
+                     "--eval-large", "4"]) == 0  # fmt: skip
+    assert kills >= 2, "no kill landed: widen the moments"
+    assert _metrics(out) == _metrics(reference)
     assert _eval(out) == _eval(reference)
     assert leaves_equal(_seed_carry(out, 0), _seed_carry(reference, 0))
 
