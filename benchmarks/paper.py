@@ -929,7 +929,8 @@ def main(argv=None):
 
 
 def write_report(root):
-    """docs/RESULTS.md, and the learning curves in the figures folder beside it."""
+    """docs/RESULTS.md, and the learning curves in the figures folder beside it; for another
+    root (a scratch grid), its own RESULTS.md and figures/ inside it, never the docs'."""
     from benchmarks.paper_analysis import ANALYSIS, make_record_figures
 
     try:
@@ -938,12 +939,13 @@ def write_report(root):
     except (OSError, ValueError):
         analysis = {}
     results = load_results(root)
-    figures = os.path.join(os.path.dirname(RESULTS_MD), "figures")
+    results_md = RESULTS_MD if root == ROOT else os.path.join(root, "RESULTS.md")
+    figures = os.path.join(os.path.dirname(results_md), "figures")
     make_record_figures(results, figures)
     superseded = load_results(SUPERSEDED) if root == ROOT else {}
     short_budget = load_results(SHORT_BUDGET) if root == ROOT else {}
     text = render_results(results, analysis, existing_figures(figures), superseded, short_budget)
-    write_text_atomically(RESULTS_MD, text)
+    write_text_atomically(results_md, text)
     if root == ROOT:  # the READMEs quote the grid's own files, never a scratch root's
         from benchmarks import readme_figures
 

@@ -124,6 +124,7 @@ def test_report_and_figures_never_train(tmp_path, monkeypatch):
 
 
 def test_every_report_redraws_the_learning_curves_of_the_cells_run(tmp_path, monkeypatch):
+    # A scratch root gets its own RESULTS.md and figures/; the docs' stay untouched.
     root, docs = tmp_path / "paper", tmp_path / "docs"
     monkeypatch.setattr(paper, "RESULTS_MD", str(docs / "RESULTS.md"))
     cells = {c["name"]: c for c in paper.grid()}
@@ -131,7 +132,8 @@ def test_every_report_redraws_the_learning_curves_of_the_cells_run(tmp_path, mon
     def run_and_report(name):
         paper.run_cell(cells[name], 10, 3, str(root), runner=fake_runner([]))
         paper.main(["--report", "--root", str(root)])
-        return sorted(os.listdir(docs / "figures")), (docs / "RESULTS.md").read_text()
+        assert not docs.exists()
+        return sorted(os.listdir(root / "figures")), (root / "RESULTS.md").read_text()
 
     drawn, text = run_and_report("table2-td3-gk-2-n8-fail")
     assert drawn == ["curves_table2.png"]  # nothing for the cells not run
