@@ -18,6 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from benchmarks.common import environment_record
+from jaxswarm.files import write_json_atomically
 
 ROOT = os.path.join("benchmarks", "results", "gsp_forms")
 FORMS = {"bandit": [], "ddpg_paper": ["--set", "gsp.mode=ddpg_paper"]}
@@ -84,8 +85,7 @@ def main():
             ),
             "gsp_label_scale": trainer.config.gsp_label_scale,
         }
-    with open(os.path.join(ROOT, "summary.json"), "w") as f:
-        json.dump(summary, f, indent=2)
+    write_json_atomically(os.path.join(ROOT, "summary.json"), summary)
     print(json.dumps(summary["forms"], indent=2))
 
 

@@ -15,6 +15,7 @@ import jax
 import numpy as np
 
 from jaxswarm import analysis, evaluation, plots
+from jaxswarm.files import save_figure_atomically
 
 FIGURES = os.path.join("docs", "figures")
 ANALYSIS = os.path.join("benchmarks", "results", "paper_analysis.json")
@@ -95,7 +96,7 @@ def save_roles_plot(path, shares_by_method):
         ax.legend(fontsize=7)
     fig.suptitle("roles: which robot leads, over the 100 test episodes", fontsize=9)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure_atomically(fig, path)
     plt.close(fig)
 
 
@@ -166,7 +167,7 @@ def save_failures_plot(path, by_obstacles):
         ax.legend(fontsize=7)
     fig.suptitle("Table II cells: success against the number of failures, 8 robots", fontsize=9)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure_atomically(fig, path)
     plt.close(fig)
 
 
@@ -227,7 +228,7 @@ def save_time_to_learn_plot(path, records_by_label, title):
     ax.set_title(title, fontsize=9)
     ax.legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure_atomically(fig, path)
     plt.close(fig)
 
 
@@ -269,7 +270,7 @@ def save_curves_plot(path, records_by_label, title):
         ax.legend(fontsize=7)
     fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure_atomically(fig, path)
     plt.close(fig)
 
 

@@ -3,6 +3,7 @@
 import numpy as np
 
 from jaxswarm.envs import geometry as geo
+from jaxswarm.files import save_figure_atomically
 
 
 def plot_episode(
@@ -79,5 +80,5 @@ def save_episodes(path, episodes, columns=2, suptitle=None):
     if suptitle:
         fig.suptitle(suptitle)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure_atomically(fig, path)
     plt.close(fig)

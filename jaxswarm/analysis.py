@@ -9,6 +9,7 @@ import numpy as np
 
 from jaxswarm import evaluation
 from jaxswarm.envs import CollectiveTransport
+from jaxswarm.files import save_figure_atomically
 
 
 def load_run(folder):
@@ -83,7 +84,7 @@ def save_probe_plot(path, probe, title=None):
     if title:
         fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure_atomically(fig, path)
     plt.close(fig)
 
 

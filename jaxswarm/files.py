@@ -29,3 +29,16 @@ def write_json_atomically(path: str, record) -> None:
 def write_lines_atomically(path: str, records) -> None:
     """A JSON-lines file of `records`, one per line, replacing `path` whole."""
     write_text_atomically(path, "".join(json.dumps(r) + "\n" for r in records))
+
+
+def save_figure_atomically(fig, path: str, dpi: int = 110) -> None:
+    """A matplotlib figure saved beside `path` (same extension, so the same format), then
+    renamed over it."""
+    root, extension = os.path.splitext(path)
+    tmp = f"{root}.tmp{os.getpid()}{extension}"
+    try:
+        fig.savefig(tmp, dpi=dpi)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)

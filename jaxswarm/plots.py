@@ -3,6 +3,7 @@
 import numpy as np
 
 from jaxswarm.envs.plotting import save_episodes
+from jaxswarm.files import save_figure_atomically
 
 
 def save_trajectories(path, result, layouts, params, num=4, title=None):
@@ -63,5 +64,5 @@ def save_learning_curve(path, rows, title=None):
     if title:
         fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure_atomically(fig, path)
     plt.close(fig)
