@@ -17,7 +17,7 @@ import jax
 import jax.numpy as jnp
 import orbax.checkpoint as ocp
 
-from jaxswarm.files import write_json_atomically
+from jaxswarm.files import fault_point, write_json_atomically
 
 KEEP = 2
 
@@ -95,6 +95,7 @@ def save(directory: str, step: int, carry) -> None:
     manager.wait_until_finished()
     manager.close()
     step_dir = os.path.join(directory, str(step))
+    fault_point("checkpoint:digests")
     # Written last and atomically: a step without it is one whose write never finished.
     write_json_atomically(os.path.join(step_dir, DIGESTS), _digests(step_dir))
 

@@ -6,6 +6,17 @@ then renamed over the target: readers see the old file or the new one, never a m
 
 import json
 import os
+import signal
+
+# Fault injection for the tests: JAXSWARM_FAULT=<point> kills the process with SIGKILL when it
+# reaches that point, e.g. "write:eval.json" (the new file written, not yet renamed) or
+# "checkpoint:digests" (orbax's step committed, its checksums not yet written).
+FAULT_ENV = "JAXSWARM_FAULT"
+
+
+def fault_point(name: str) -> None:
+    if os.environ.get(FAULT_ENV) == name:
+        os.kill(os.getpid(), signal.SIGKILL)
 
 
 def write_text_atomically(path: str, text: str) -> None:
@@ -15,6 +26,7 @@ def write_text_atomically(path: str, text: str) -> None:
             f.write(text)
             f.flush()
             os.fsync(f.fileno())
+        fault_point(f"write:{os.path.basename(path)}")
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):

@@ -240,6 +240,25 @@ def test_kills_at_random_moments_never_change_the_result(reference, tmp_path):
     assert leaves_equal(_seed_carry(out, 0), _seed_carry(reference, 0))
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("point", ["checkpoint:digests", "write:metrics.jsonl", "write:eval.json"])
+def test_a_kill_inside_a_write_is_survived(reference, tmp_path, point):
+    """SIGKILL at a chosen point of a write (JAXSWARM_FAULT): inside a checkpoint, between
+    orbax's commit and the checksums; with metrics.jsonl or eval.json written beside its
+    target but not yet renamed over it. The resumed run equals the uninterrupted one."""
+    out = str(tmp_path / "run")
+    env = dict(os.environ, JAXSWARM_FAULT=point)
+    proc = subprocess.run(_cli(*KILLABLE, "--seed", "1", "--out", out), env=env,
+                          capture_output=True, timeout=600)  # fmt: skip
+    assert proc.returncode == -signal.SIGKILL, proc.stderr.decode()[-2000:]
+    assert not os.path.exists(os.path.join(out, "eval.json"))
+    resume = ["--out", out, "--resume", "--no-progress", "--eval-episodes", "3"]
+    assert main([*resume, "--eval-large", "4"]) == 0
+    assert _metrics(out) == _metrics(reference)
+    assert _eval(out) == _eval(reference)
+    assert leaves_equal(_seed_carry(out, 0), _seed_carry(reference, 0))
+
+
 def test_scripted_baseline_reports_its_success(tmp_path):
     # With no obstacles the turn-to-goal controller arrives in every layout (tests/envs), so
     # the CLI must report 100%; a broken controller or a broken count would not.
