@@ -20,6 +20,8 @@ import time
 import numpy as np
 
 from benchmarks.common import environment_record
+from jaxswarm import files
+from jaxswarm.files import write_json_atomically
 
 ROOT = os.path.join("benchmarks", "results", "paper")
 RESULTS_MD = os.path.join("docs", "RESULTS.md")
@@ -195,10 +197,7 @@ def is_done(c, root=ROOT):
 
 
 def write_atomically(path, record):
-    tmp = path + ".tmp"
-    with open(tmp, "w") as f:
-        json.dump(record, f, indent=2, default=str)
-    os.replace(tmp, path)
+    write_json_atomically(path, record)
 
 
 def training_wall_s(rows, last_session_s):
@@ -953,9 +952,7 @@ def write_report(root):
 
 
 def write_text_atomically(path, text):
-    with open(path + ".tmp", "w") as f:
-        f.write(text)
-    os.replace(path + ".tmp", path)
+    files.write_text_atomically(path, text)
 
 
 if __name__ == "__main__":

@@ -10,7 +10,6 @@ one line per run. Scripted's score on the same layouts is in the file too.
 """
 
 import argparse
-import json
 import os
 import sys
 
@@ -20,6 +19,7 @@ import numpy as np
 from jaxswarm import evaluation
 from jaxswarm.analysis import load_run
 from jaxswarm.baseline import evaluate_scripted
+from jaxswarm.files import write_json_atomically
 from jaxswarm.train import evaluate_carry
 
 
@@ -47,10 +47,7 @@ def validate(folder: str) -> dict:
     record["scripted_success_rate"], _ = evaluate_scripted(
         trainer.env, trainer.config.env, keys=keys
     )
-    path = os.path.join(folder, "validation.json")
-    with open(path + ".tmp", "w") as f:
-        json.dump(record, f, indent=2)
-    os.replace(path + ".tmp", path)
+    write_json_atomically(os.path.join(folder, "validation.json"), record)
     return record
 
 

@@ -135,28 +135,12 @@ def failure_distances(result, goal=(4.5, 0.0), goal_radius=2.0):
 
 
 def evaluate_with_robots(trainer, carry, num_robots, keys=None):
-    """A policy trained with N robots, run on aggregates of `num_robots` (IC and GSP).
+    """A policy trained with N robots, run on aggregates of `num_robots` (IC and GSP; GK
+    refuses another N): `jaxswarm.eval.evaluate_policy` on the training obstacles."""
+    from jaxswarm.eval import evaluate_policy
 
-    The policy's input does not depend on N for IC. For GSP, the network reads the first N
-    broadcasts, padding with zeros when there are fewer robots (the trained slots keep their
-    meaning; extra robots are not heard). GK's input size depends on N, so it cannot transfer.
-    """
     config = trainer.config
-    if config.method == "gk" and num_robots != config.num_robots:
-        raise ValueError("a GK policy's input has 4 (N - 1) values: it cannot change N")
     env = CollectiveTransport(num_robots, config.obstacles)
     params = env.check_params(config.env)
-    trained = config.num_robots
-
-    def fit(broadcast):
-        if num_robots >= trained:
-            return broadcast[:trained]
-        return jnp.pad(broadcast, (0, trained - num_robots))
-
-    base_policy = trainer.policy(carry)
-
-    def policy(obs, team):
-        return base_policy(obs, team.replace(broadcast=fit(team.broadcast)))
-
     keys = evaluation.test_keys() if keys is None else keys
-    return evaluation.evaluate(env, params, policy, keys)
+    return evaluate_policy(trainer, carry, env, params, keys)

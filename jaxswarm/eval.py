@@ -77,7 +77,7 @@ def evaluate_policy(trainer, carry, env, params, keys, stochastic=False):
     config = trainer.config
     trained, num_robots = config.num_robots, env.num_robots
     if config.method == "gk" and num_robots != trained:
-        raise UsageError(f"a GK policy reads 4 (N - 1) values: it runs only with {trained} robots")
+        raise ValueError(f"a GK policy reads 4 (N - 1) values: it runs only with {trained} robots")
 
     def fit(team):
         broadcast = team.broadcast
@@ -123,6 +123,10 @@ def run(args) -> dict:
             f"seed {args.layout_seed}", args.layout_seed, evaluation.TEST_STREAM, args.episodes
         )
         keys = evaluation.layout_keys(layouts)
+    if config.method == "gk" and robots != config.num_robots:
+        raise UsageError(
+            f"--robots {robots}: a GK policy runs only with {config.num_robots} robots"
+        )
     score = jax.jit(
         lambda c: evaluate_policy(trainer, c, env, params, keys, args.stochastic).success
     )

@@ -406,7 +406,6 @@ def run_training(args, out):
         **large,
     }
     files.write_json_atomically(os.path.join(out, "eval.json"), report)
-    rows = [json.loads(line) for line in open(metrics_path)]
     plots.save_learning_curve(
         os.path.join(out, "learning_curve.png"),
         rows,

@@ -305,6 +305,11 @@ def make_train(config: TrainConfig) -> Trainer:
     def train(key) -> TrainCarry:
         return run_chunk(init(key), config.total_ticks)
 
+    def team_input(carry, obs, team):
+        """One team's (N, D) policy inputs, with GSP's deterministic prediction."""
+        prediction = gsp_prediction(carry.gsp, team.broadcast[None])[0]
+        return methods.policy_input(config.method, obs, team, prediction)
+
     def policy(carry: TrainCarry):
         """Greedy policy of a (single-seed) carry, as evaluation.Policy: the learner's own
         params, or their Polyak average when the config keeps one."""
@@ -313,9 +318,7 @@ def make_train(config: TrainConfig) -> Trainer:
             state = state.replace(params=carry.policy_ema)
 
         def act(obs, team):
-            prediction = gsp_prediction(carry.gsp, team.broadcast[None])[0]
-            x = methods.policy_input(config.method, obs, team, prediction)
-            return wheel_delta(learner.policy(state, x))
+            return wheel_delta(learner.policy(state, team_input(carry, obs, team)))
 
         return act
 
@@ -326,8 +329,7 @@ def make_train(config: TrainConfig) -> Trainer:
         prediction is its deterministic one."""
 
         def act(key, obs, team):
-            prediction = gsp_prediction(carry.gsp, team.broadcast[None])[0]
-            x = methods.policy_input(config.method, obs, team, prediction)
+            x = team_input(carry, obs, team)
             state = carry.learner.replace(
                 noise=jnp.zeros((x.shape[0], carry.learner.noise.shape[-1]), jnp.float32)
             )
