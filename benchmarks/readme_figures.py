@@ -13,23 +13,20 @@ import textwrap
 
 import numpy as np
 
-from benchmarks.paper import (
+from benchmarks.paper.cells import (
     ALGOS,
     OBSTACLE_SETS,
     PAPER_TABLE1,
-    ROOT,
-    SUPERSEDED,
     TABLE2_BUDGET,
     TD3_ABLATIONS,
-    _relation,
-    _scripted_rates,
     ablation_records,
     cell,
     gk_comparison_cell,
-    load_results,
     table2_cell,
-    write_text_atomically,
 )
+from benchmarks.paper.claims import relation
+from benchmarks.paper.records import ROOT, SUPERSEDED, load_results, scripted_rates
+from jaxswarm.files import write_text_atomically
 
 README_MD = "README.md"
 BENCHMARKS_README_MD = os.path.join("benchmarks", "README.md")
@@ -225,7 +222,7 @@ def _why_dqn_block(results):
         rates = [r["success_rate"] for _, r in ablations]
         label, best = max(ablations, key=lambda item: item[1]["success_rate"])
         verb = "lifted" if min(rates) > td3_ic["success_rate"] else "moved"
-        separable = [lab for lab, r in ablations if _relation(r, td3_ic) != "is not separable from"]
+        separable = [lab for lab, r in ablations if relation(r, td3_ic) != "is not separable from"]
         minutes = [r["train_wall_s"] / 60 for _, r in ablations]
         text += (
             f" Taking {'any' if len(ablations) == 3 else 'each'} one of TD3's three additions "
@@ -281,7 +278,7 @@ def _three_way(records, names=("IC", "GK", "GSP")):
     pairs = [("GK", "IC"), ("GSP", "IC"), ("GSP", "GK")]
     separable, rest = [], []
     for a, b in pairs:
-        word = _relation(by_name[a], by_name[b])
+        word = relation(by_name[a], by_name[b])
         if word == "is not separable from":
             rest.append((a, b))
         else:
@@ -307,7 +304,7 @@ def _three_way(records, names=("IC", "GK", "GSP")):
 
 
 def _grid_summary_block(results):
-    scripted = _scripted_rates(results)
+    scripted = scripted_rates(results)
     table1 = {
         o: [results.get(cell("table1", a, m, o)["name"]) for a in ALGOS for m in ("ic", "gsp")]
         for o in OBSTACLE_SETS
@@ -316,7 +313,7 @@ def _grid_summary_block(results):
         return "The paper grid's Table I has not been run in full yet."
     sentences = []
     pairs = [(cells[i], cells[i + 1]) for cells in table1.values() for i in (0, 2, 4, 6)]
-    separable = [(ic, gsp) for ic, gsp in pairs if _relation(gsp, ic) != "is not separable from"]
+    separable = [(ic, gsp) for ic, gsp in pairs if relation(gsp, ic) != "is not separable from"]
     above = sum(gsp["success_rate"] > ic["success_rate"] for ic, gsp in pairs)
     if not separable:
         sentences.append(
@@ -330,7 +327,7 @@ def _grid_summary_block(results):
             f"(GSP's mean is above IC's in {above} of them): "
             + "; ".join(
                 f"{gsp['algo'].upper()} on {_OBSTACLE_WORDS[gsp['obstacles']]}, GSP "
-                f"{_relation(gsp, ic)} IC ({_pct(gsp['success_rate'])} against "
+                f"{relation(gsp, ic)} IC ({_pct(gsp['success_rate'])} against "
                 f"{_pct(ic['success_rate'])}%)"
                 for ic, gsp in separable
             )
@@ -406,7 +403,7 @@ def _grid_summary_block(results):
 
 
 def _scripted_block(results, scripted_run):
-    rates = _scripted_rates(results)
+    rates = scripted_rates(results)
     four = next((r for r in results.values() if r["robots"] == 4), None)
     parts = []
     if scripted_run:
@@ -485,10 +482,10 @@ def _three_seeds_block(results, superseded):
     records = ablation_records(results)
     (_, td3), ablations, (_, ddpg) = records[0], records[1:-1], records[-1]
     if td3 and ddpg and all(r for _, r in ablations):
-        words = {label: _relation(r, td3) for label, r in ablations}
+        words = {label: relation(r, td3) for label, r in ablations}
         apart = [label for label, word in words.items() if word != "is not separable from"]
         prose.append(
-            f"By the 95% intervals TD3 {_relation(td3, ddpg)} DDPG, and "
+            f"By the 95% intervals TD3 {relation(td3, ddpg)} DDPG, and "
             + (
                 "none of the three ablations is separable from TD3"
                 if not apart

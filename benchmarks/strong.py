@@ -6,30 +6,33 @@
 
 Each cell is `python -m jaxswarm.run --preset strong` with 5 seeds, on the strong preset's own
 budget, evaluated on the paper's 100 test layouts and the 1000-layout test set, and written to
-benchmarks/results/strong/<cell>.json in the paper grid's schema (benchmarks.paper.run_cell):
+benchmarks/results/strong/<cell>.json in the paper grid's schema (benchmarks.paper.running):
 a cell whose JSON exists is skipped; one interrupted half-way resumes from its run folder.
 Nothing here chooses anything on the test layouts: the preset was chosen on the validation
 layouts (benchmarks/README.md, the lever table).
 """
 
 import argparse
+import fnmatch
 import os
 
-from benchmarks import paper
+from benchmarks.paper.cells import OBSTACLE_SETS, cell
+from benchmarks.paper.records import fmt, is_done
+from benchmarks.paper.running import run_cell
 
 ROOT = os.path.join("benchmarks", "results", "strong")
 SEEDS = 5
 # The best algorithm first, on every obstacle set (GSP on 2 cylinders first: seeds 0-4 of the
 # default run); then the others, 2 cylinders first.
 ORDER = (
-    [("dqn", m, o) for o in paper.OBSTACLE_SETS for m in ("gsp", "ic")]
+    [("dqn", m, o) for o in OBSTACLE_SETS for m in ("gsp", "ic")]
     + [(a, m, "2") for a in ("ddqn", "ddpg", "td3") for m in ("ic", "gsp")]
     + [(a, m, o) for a in ("ddqn", "ddpg", "td3") for o in ("4", "gate") for m in ("ic", "gsp")]
 )
 
 
 def cells():
-    return [paper.cell("strong", a, m, o, preset="strong") for a, m, o in ORDER]
+    return [cell("strong", a, m, o, preset="strong") for a, m, o in ORDER]
 
 
 # Training ticks per algorithm: the preset's own budget, and less where a 5-seed cell of it would
@@ -61,20 +64,20 @@ def main(argv=None):
             chosen = [
                 c
                 for c in chosen
-                if any(paper.fnmatch.fnmatchcase(c["name"], p) for p in args.patterns)
+                if any(fnmatch.fnmatchcase(c["name"], p) for p in args.patterns)
             ]
             if not chosen:
                 parser.error(f"{args.patterns} name no cell; --list shows them")
-        todo = [c for c in chosen if not paper.is_done(c, args.root)]
+        todo = [c for c in chosen if not is_done(c, args.root)]
         print(f"{len(todo)} cells to run, {args.seeds} seeds each", flush=True)
         for c in todo:
             print(f"  {c['name']}: {ticks(c)} ticks", flush=True)
         if args.list:
             return 0
         for c in todo:
-            record = paper.run_cell(c, ticks(c), args.seeds, args.root)
+            record = run_cell(c, ticks(c), args.seeds, args.root)
             print(
-                f"{c['name']}: {paper._fmt(record)} on 100 test layouts, "
+                f"{c['name']}: {fmt(record)} on 100 test layouts, "
                 f"{100 * record.get('success_rate_1000', float('nan')):.1f}% on 1000; "
                 f"training {record['train_wall_s'] / 60:.1f} min",
                 flush=True,

@@ -5,7 +5,8 @@ import os
 
 import pytest
 
-from benchmarks import paper, paper_analysis
+from benchmarks.paper import __main__ as cli
+from benchmarks.paper import cells, figures, records, report, running
 
 
 def fake_runner(calls, rate=0.5):
@@ -35,41 +36,41 @@ def fake_runner(calls, rate=0.5):
 
 
 def test_grid_covers_the_papers_tables():
-    names = {c["name"] for c in paper.grid()}
-    assert len(names) == len(paper.grid())  # no two cells share a file
-    assert sum(c["part"] == "table1" for c in paper.grid()) == 24
-    assert sum(c["part"] == "table2" for c in paper.grid()) == 6
-    assert all(c["robots"] == 8 and c["failures"] for c in paper.grid() if c["part"] == "table2")
+    names = {c["name"] for c in cells.grid()}
+    assert len(names) == len(cells.grid())  # no two cells share a file
+    assert sum(c["part"] == "table1" for c in cells.grid()) == 24
+    assert sum(c["part"] == "table2" for c in cells.grid()) == 6
+    assert all(c["robots"] == 8 and c["failures"] for c in cells.grid() if c["part"] == "table2")
 
 
 def test_finished_cells_are_skipped_and_half_written_ones_redone(tmp_path):
     root = str(tmp_path)
-    c = paper.grid()[0]
-    assert not paper.is_done(c, root)
+    c = cells.grid()[0]
+    assert not records.is_done(c, root)
     calls = []
-    record = paper.run_cell(c, 100, 3, root, runner=fake_runner(calls))
-    assert paper.is_done(c, root) and record["success_rate"] == 0.5
+    record = running.run_cell(c, 100, 3, root, runner=fake_runner(calls))
+    assert records.is_done(c, root) and record["success_rate"] == 0.5
     assert "--seeds" in calls[0]
     assert record["curve"] == [{"tick": 10, "wall_s": 2.0, "per_seed": [0.5] * 3}]
     # a torn write (the JSON cut short) is not "done"
-    with open(paper.cell_path(c, root), "w") as f:
+    with open(records.cell_path(c, root), "w") as f:
         f.write('{"name": "x", "per_se')
-    assert not paper.is_done(c, root)
+    assert not records.is_done(c, root)
     # and running it again resumes the run folder instead of starting over
-    paper.run_cell(c, 100, 3, root, runner=fake_runner(calls))
+    running.run_cell(c, 100, 3, root, runner=fake_runner(calls))
     assert "--resume" in calls[1]
-    assert "--resume" not in paper.load_results(root)[c["name"]]["command"]
-    assert paper.is_done(c, root)
+    assert "--resume" not in records.load_results(root)[c["name"]]["command"]
+    assert records.is_done(c, root)
 
 
 def test_results_document_from_fixture_json(tmp_path):
     root = str(tmp_path)
-    cells = {c["name"]: c for c in paper.grid()}
-    ic = cells["table1-td3-ic-2-n4"]
-    gsp = cells["table1-td3-gsp-2-n4"]
-    paper.run_cell(ic, 10, 3, root, runner=fake_runner([], rate=0.5))
-    paper.run_cell(gsp, 10, 3, root, runner=fake_runner([], rate=0.9))
-    text = paper.render_results(paper.load_results(root))
+    by_name = {c["name"]: c for c in cells.grid()}
+    ic = by_name["table1-td3-ic-2-n4"]
+    gsp = by_name["table1-td3-gsp-2-n4"]
+    running.run_cell(ic, 10, 3, root, runner=fake_runner([], rate=0.5))
+    running.run_cell(gsp, 10, 3, root, runner=fake_runner([], rate=0.9))
+    text = report.render_results(records.load_results(root))
     assert "50 [40, 60] / 91" in text  # ours with its interval, then the paper's
     assert "90 [80, 100] / 97" in text
     assert "TD3, obstacles 2: GSP beats IC" in text
@@ -79,59 +80,59 @@ def test_results_document_from_fixture_json(tmp_path):
 
 
 def test_table2_cells_train_their_own_multiple_of_the_budget(tmp_path):
-    c4 = paper.cell("table1", "td3", "ic", "2")
-    c8 = paper.table2_cell("ic", "2")
-    assert paper.estimate_seconds(c4, 1000, 3) > paper.estimate_seconds(c4, 1000, 1)
-    assert paper.estimate_seconds(c8, 1000, 1) > paper.estimate_seconds(c4, 1000, 1)
+    c4 = cells.cell("table1", "td3", "ic", "2")
+    c8 = cells.table2_cell("ic", "2")
+    assert cells.estimate_seconds(c4, 1000, 3) > cells.estimate_seconds(c4, 1000, 1)
+    assert cells.estimate_seconds(c8, 1000, 1) > cells.estimate_seconds(c4, 1000, 1)
     calls = []
-    paper.run_cell(c8, 100, 3, str(tmp_path), runner=fake_runner(calls))
-    assert calls[0][calls[0].index("--steps") + 1] == str(100 * paper.TABLE2_BUDGET)
+    running.run_cell(c8, 100, 3, str(tmp_path), runner=fake_runner(calls))
+    assert calls[0][calls[0].index("--steps") + 1] == str(100 * cells.TABLE2_BUDGET)
 
 
 def test_cells_are_selected_by_part_or_pattern_in_the_order_given():
-    cells = paper.grid()
-    chosen = paper.select(cells, ["gk-*-2-*", "gk", "table1-td3-*-gate-*"])
+    every = cells.grid()
+    chosen = cells.select(every, ["gk-*-2-*", "gk", "table1-td3-*-gate-*"])
     names = [c["name"] for c in chosen]
     assert names[0] == "gk-td3-gk-2-n4"  # the pattern first, then the rest of its part
     assert sorted(names[1:3]) == ["gk-td3-gk-4-n4", "gk-td3-gk-gate-n4"]
     assert names[3:] == ["table1-td3-ic-gate-n4", "table1-td3-gsp-gate-n4"]
     assert len(set(names)) == len(names)
     with pytest.raises(ValueError, match="names no part"):
-        paper.select(cells, ["table3"])
+        cells.select(every, ["table3"])
 
 
 def test_training_time_adds_up_over_resumed_sessions():
     rows = [{"wall_s": 10.0}, {"wall_s": 20.0}, {"wall_s": 5.0}, {"wall_s": 9.0}]
-    assert paper.training_wall_s(rows, 12.0) == 32.0  # 20 s, then a resumed session of 12 s
-    assert paper.training_wall_s(rows[:2], 21.0) == 21.0
+    assert running.training_wall_s(rows, 12.0) == 32.0  # 20 s, then a resumed session of 12 s
+    assert running.training_wall_s(rows[:2], 21.0) == 21.0
 
 
 def test_report_and_figures_never_train(tmp_path, monkeypatch):
     def no_training(*args, **kwargs):
         raise AssertionError("a report must not train")
 
-    monkeypatch.setattr(paper, "run_cell", no_training)
-    monkeypatch.setattr(paper, "RESULTS_MD", str(tmp_path / "RESULTS.md"))
-    figures = []
+    monkeypatch.setattr(cli, "run_cell", no_training)
+    monkeypatch.setattr(report, "RESULTS_MD", str(tmp_path / "RESULTS.md"))
+    analysed = []
     monkeypatch.setattr(
-        "benchmarks.paper_analysis.make_figures", lambda results, root: figures.append(root)
+        "benchmarks.paper.analyses.make_figures", lambda results, root: analysed.append(root)
     )
-    paper.main(["--report", "--root", str(tmp_path)])
-    paper.main(["--figures", "--root", str(tmp_path)])
-    assert figures == [str(tmp_path)] and (tmp_path / "RESULTS.md").exists()
+    cli.main(["--report", "--root", str(tmp_path)])
+    cli.main(["--figures", "--root", str(tmp_path)])
+    assert analysed == [str(tmp_path)] and (tmp_path / "RESULTS.md").exists()
     with pytest.raises(SystemExit):
-        paper.main(["--figures", "table1", "--root", str(tmp_path)])
+        cli.main(["--figures", "table1", "--root", str(tmp_path)])
 
 
 def test_every_report_redraws_the_learning_curves_of_the_cells_run(tmp_path, monkeypatch):
     # A scratch root gets its own RESULTS.md and figures/; the docs' stay untouched.
     root, docs = tmp_path / "paper", tmp_path / "docs"
-    monkeypatch.setattr(paper, "RESULTS_MD", str(docs / "RESULTS.md"))
-    cells = {c["name"]: c for c in paper.grid()}
+    monkeypatch.setattr(report, "RESULTS_MD", str(docs / "RESULTS.md"))
+    by_name = {c["name"]: c for c in cells.grid()}
 
     def run_and_report(name):
-        paper.run_cell(cells[name], 10, 3, str(root), runner=fake_runner([]))
-        paper.main(["--report", "--root", str(root)])
+        running.run_cell(by_name[name], 10, 3, str(root), runner=fake_runner([]))
+        cli.main(["--report", "--root", str(root)])
         assert not docs.exists()
         return sorted(os.listdir(root / "figures")), (root / "RESULTS.md").read_text()
 
@@ -148,8 +149,8 @@ def test_every_report_redraws_the_learning_curves_of_the_cells_run(tmp_path, mon
 
 def test_table2_says_why_it_trains_longer_from_the_short_budget_cells(tmp_path):
     short = str(tmp_path / "short")
-    paper.run_cell(paper.table2_cell("ic", "2"), 10, 3, short, runner=fake_runner([], rate=0.1))
-    text = paper.render_results({}, short_budget=paper.load_results(short))
+    running.run_cell(cells.table2_cell("ic", "2"), 10, 3, short, runner=fake_runner([], rate=0.1))
+    text = report.render_results({}, short_budget=records.load_results(short))
     table2 = text[text.index("## Table II") : text.index("## Claims")]
     assert "At 10 ticks, table2-td3-ic-2-n8-fail reached 10 [0, 20] (seeds 10, 10, 10%" in table2
     assert "scripted controller with 8 robots and the same failures: obstacles 2: 88%" in table2
@@ -158,8 +159,8 @@ def test_table2_says_why_it_trains_longer_from_the_short_budget_cells(tmp_path):
 def test_claims_compare_every_pair_of_the_papers_order_in_table2(tmp_path):
     root = str(tmp_path)
     for method, rate in (("ic", 0.1), ("gk", 0.5), ("gsp", 0.55)):
-        paper.run_cell(paper.table2_cell(method, "2"), 10, 3, root, runner=fake_runner([], rate))
-    text = paper.render_results(paper.load_results(root))
+        running.run_cell(cells.table2_cell(method, "2"), 10, 3, root, runner=fake_runner([], rate))
+    text = report.render_results(records.load_results(root))
     claims = "8 robots with failures, obstacles 2: "
     assert claims + "GK beats IC (50 [40, 60] vs 10 [0, 20])" in text
     assert claims + "GSP beats IC" in text and claims + "GSP is not separable from GK" in text
@@ -175,7 +176,7 @@ def test_curve_summary_separates_a_rising_cell_from_a_swinging_one():
     rising = record("td3", [[0.0, 0.0], [0.1, 0.2], [0.2, 0.4], [0.5, 0.7]])
     swinging = record("dqn", [[0.2, 0.2], [0.9, 0.8], [0.5, 0.5], [0.6, 0.4]])
     longer = record("td3", [[0.0, 0.0], [0.1, 0.1], [0.2, 0.2], [0.1, 0.1]], part="table2")
-    text = "\n".join(paper._curve_lines({"a": rising, "b": swinging, "c": longer}))
+    text = "\n".join(report._curve_lines({"a": rising, "b": swinging, "c": longer}))
     # Table II's longer 8-robot cells are summed apart from the 4-robot TD3 cells.
     assert "TD3 in Table II (8 robots with failures) (1 cell(s)): the last third" in text
     assert "success by -10 points" in text
@@ -185,41 +186,41 @@ def test_curve_summary_separates_a_rising_cell_from_a_swinging_one():
     # DQN: final - point at 18 000 = (0.1 - 0.1) / 2 = 0; best - final = (0.3 + 0.4) / 2 = 35.
     assert "DQN (1 cell(s)): the last third of training moved a seed's success by +0" in text
     assert "35 points below the best point" in text
-    assert paper._curve_lines({}) == []
+    assert report._curve_lines({}) == []
 
 
 def test_superseded_cells_stand_beside_their_redone_numbers(tmp_path):
     old, new = str(tmp_path / "old"), str(tmp_path / "new")
-    c = {x["name"]: x for x in paper.grid()}["table1-td3-ic-2-n4"]
-    paper.run_cell(c, 10, 3, old, runner=fake_runner([], rate=0.5))
+    c = {x["name"]: x for x in cells.grid()}["table1-td3-ic-2-n4"]
+    running.run_cell(c, 10, 3, old, runner=fake_runner([], rate=0.5))
     json.dump({"probe_impact": {}}, open(os.path.join(old, "paper_analysis.json"), "w"))
-    superseded = paper.load_results(old)  # the analysis summary beside the cells is no cell
+    superseded = records.load_results(old)  # the analysis summary beside the cells is no cell
     assert list(superseded) == ["table1-td3-ic-2-n4"]
-    text = paper.render_results({}, superseded=superseded)
+    text = report.render_results({}, superseded=superseded)
     assert "| table1-td3-ic-2-n4 | 50 [40, 60] | not run |" in text
-    paper.run_cell(c, 10, 3, new, runner=fake_runner([], rate=0.9))
-    text = paper.render_results(paper.load_results(new), superseded=superseded)
+    running.run_cell(c, 10, 3, new, runner=fake_runner([], rate=0.9))
+    text = report.render_results(records.load_results(new), superseded=superseded)
     assert "| table1-td3-ic-2-n4 | 50 [40, 60] | 90 [80, 100] |" in text
-    assert "Superseded" not in paper.render_results({})
+    assert "Superseded" not in report.render_results({})
 
 
 def test_td3_ablation_stands_between_td3_and_ddpg(tmp_path):
     root = str(tmp_path)
-    cells = {c["name"]: c for c in paper.grid()}
-    ablations = [c for c in paper.grid() if c["part"] == "ablation"]
-    assert [c["extra"] for c in ablations] == list(paper.TD3_ABLATIONS.values())
-    paper.run_cell(cells["table1-td3-ic-4-n4"], 10, 3, root, runner=fake_runner([], rate=0.3))
-    paper.run_cell(cells["table1-ddpg-ic-4-n4"], 10, 3, root, runner=fake_runner([], rate=0.8))
-    figures = tmp_path / "figures"
-    paper_analysis.make_record_figures(paper.load_results(root), str(figures))
-    assert "curves_ablation.png" not in os.listdir(figures)  # drawn once an ablation is run
-    paper.run_cell(ablations[0], 10, 3, root, runner=fake_runner([], rate=0.8))
-    paper_analysis.make_record_figures(paper.load_results(root), str(figures))
-    assert "curves_ablation.png" in os.listdir(figures)
+    by_name = {c["name"]: c for c in cells.grid()}
+    ablations = [c for c in cells.grid() if c["part"] == "ablation"]
+    assert [c["extra"] for c in ablations] == list(cells.TD3_ABLATIONS.values())
+    running.run_cell(by_name["table1-td3-ic-4-n4"], 10, 3, root, runner=fake_runner([], rate=0.3))
+    running.run_cell(by_name["table1-ddpg-ic-4-n4"], 10, 3, root, runner=fake_runner([], rate=0.8))
+    drawn = tmp_path / "figures"
+    figures.make_record_figures(records.load_results(root), str(drawn))
+    assert "curves_ablation.png" not in os.listdir(drawn)  # drawn once an ablation is run
+    running.run_cell(ablations[0], 10, 3, root, runner=fake_runner([], rate=0.8))
+    figures.make_record_figures(records.load_results(root), str(drawn))
+    assert "curves_ablation.png" in os.listdir(drawn)
     calls = []
-    paper.run_cell(ablations[1], 10, 3, root, runner=fake_runner(calls, rate=0.35))
+    running.run_cell(ablations[1], 10, 3, root, runner=fake_runner(calls, rate=0.35))
     assert "td3.twin_critics=False" in calls[0]
-    text = paper.render_results(paper.load_results(root))
+    text = report.render_results(records.load_results(root))
     assert "| TD3 (twin critics, policy delay 2, target smoothing) | 30 [20, 40] |" in text
     assert "| DDPG (none of the three) | 80 [70, 90] |" in text
     assert "| TD3, no target smoothing | not run |" in text

@@ -7,7 +7,7 @@ import types
 import numpy as np
 import pytest
 
-from benchmarks import paper, paper_analysis
+from benchmarks.paper import analyses, cells, figures, records, report, running
 from jaxswarm.run import main as run_main
 from tests.drawing import SPARSE, assert_drawn
 
@@ -32,8 +32,8 @@ def tiny_runner(argv):
 @pytest.fixture(scope="module")
 def finished_gsp_cell(tmp_path_factory):
     root = str(tmp_path_factory.mktemp("paper"))
-    c = {cell["name"]: cell for cell in paper.grid()}[paper_analysis.GSP_2]
-    record = paper.run_cell(c, 60, 2, root, runner=tiny_runner)
+    c = {cell["name"]: cell for cell in cells.grid()}[analyses.GSP_2]
+    record = running.run_cell(c, 60, 2, root, runner=tiny_runner)
     return root, record
 
 
@@ -41,23 +41,23 @@ def test_figures_and_analyses_from_a_finished_cell(finished_gsp_cell, tmp_path):
     root, record = finished_gsp_cell
     assert len(record["curve"]) == 1 and len(record["curve"][0]["per_seed"]) == 2
     assert record["episodes_1000"] == 3 and sorted(record["per_seed_1000"]) == ["0", "1"]
-    figures, analysis_path = str(tmp_path / "figures"), str(tmp_path / "analysis.json")
-    report = paper_analysis.make_figures(
-        paper.load_results(root), root, figures, analysis_path, sizes=(5,)
+    figure_dir, analysis_path = str(tmp_path / "figures"), str(tmp_path / "analysis.json")
+    found = analyses.make_figures(
+        records.load_results(root), root, figure_dir, analysis_path, sizes=(5,)
     )
     names = ("gsp_probe.png", "trajectories_2.png", "roles.png", "curves_td3_ic_gk_gsp.png")
     for name in names + ("time_to_learn_2.png",):
-        assert_drawn(os.path.join(figures, name), SPARSE)
-    assert not os.path.exists(os.path.join(figures, "trajectories_gate.png"))  # cell not run
-    assert json.load(open(analysis_path)) == report
-    transfer = report["transfer"]["TD3-GSP"]
+        assert_drawn(os.path.join(figure_dir, name), SPARSE)
+    assert not os.path.exists(os.path.join(figure_dir, "trajectories_gate.png"))  # cell not run
+    assert json.load(open(analysis_path)) == found
+    transfer = found["transfer"]["TD3-GSP"]
     assert sorted(transfer) == ["5"] and all(len(t["per_seed"]) == 2 for t in transfer.values())
     # every test episode has exactly one leader, per seed
-    assert [sum(seed) for seed in report["roles"]["GSP"]] == [100, 100]
-    assert len(report["leader_share"]["GSP"]["per_seed"]) == 2
-    assert [row["seed"] for row in report["failures"]["TD3-GSP"]] == [0, 1]
-    assert len(report["probe_impact"]["per_seed"][0]) == 4
-    text = paper.render_results(paper.load_results(root), report, [("roles.png", "roles")])
+    assert [sum(seed) for seed in found["roles"]["GSP"]] == [100, 100]
+    assert len(found["leader_share"]["GSP"]["per_seed"]) == 2
+    assert [row["seed"] for row in found["failures"]["TD3-GSP"]] == [0, 1]
+    assert len(found["probe_impact"]["per_seed"][0]) == 4
+    text = report.render_results(records.load_results(root), found, [("roles.png", "roles")])
     assert "| TD3-GSP |" in text and "5 robots" in text
     assert "- GSP: seed 0:" in text
     assert "| TD3-GSP | 0 |" in text
@@ -70,7 +70,7 @@ def test_table2_success_is_split_by_the_failures_each_layout_draws(tmp_path):
     result = types.SimpleNamespace(
         success=np.array([[1, 0, 1, 0], [1, 1, 0, 0]], bool)  # (seeds, episodes)
     )
-    groups = paper_analysis.success_by_failures(result, fail_tick, never)
+    groups = analyses.success_by_failures(result, fail_tick, never)
     assert groups == {
         "0": {"episodes": 1, "per_seed": [1.0, 1.0]},
         "1": {"episodes": 1, "per_seed": [0.0, 1.0]},
@@ -78,9 +78,9 @@ def test_table2_success_is_split_by_the_failures_each_layout_draws(tmp_path):
     }
     by_obstacles = {"2": {"IC": groups, "GSP": groups}}
     path = str(tmp_path / "failures.png")
-    paper_analysis.save_failures_plot(path, by_obstacles)
+    figures.save_failures_plot(path, by_obstacles)
     assert_drawn(path)
-    text = paper.render_results({}, {"table2_failures": by_obstacles})
+    text = report.render_results({}, {"table2_failures": by_obstacles})
     assert "| obstacles | robots drawn to fail | test layouts | IC | GSP |" in text
     assert "| 2 | 2 | 2 | 25 | 25 |" in text
 
@@ -90,6 +90,6 @@ def test_the_test_layouts_draw_the_papers_capped_failures():
 
     env = CollectiveTransport(num_robots=8, obstacles="2")
     params = env.default_params.replace(failures=True)
-    drawn = np.sum(np.asarray(paper_analysis.layout_fail_ticks(env, params)) != layouts.NEVER, -1)
+    drawn = np.sum(np.asarray(analyses.layout_fail_ticks(env, params)) != layouts.NEVER, -1)
     assert drawn.shape == (100,) and drawn.max() <= 6  # floor(0.75 * 8)
     assert 1.5 < drawn.mean() < 2.5  # min(Binomial(8, 0.25), 6) has mean 2.0

@@ -13,7 +13,8 @@ from pathlib import Path
 
 import pytest
 
-from benchmarks import paper, readme_figures
+from benchmarks import readme_figures
+from benchmarks.paper import cells, records, report
 
 REPO = Path(__file__).resolve().parents[2]
 # "93, 99 and 87%", "47-71%", "45 against 6%", "76 / 66 / 57%": every number of a percentage.
@@ -29,8 +30,8 @@ def in_repository(monkeypatch):
 
 def generated():
     return readme_figures.readme_blocks(
-        paper.load_results(paper.ROOT),
-        paper.load_results(paper.SUPERSEDED),
+        records.load_results(records.ROOT),
+        records.load_results(records.SUPERSEDED),
         readme_figures.load_run(readme_figures.DEFAULT_RUN),
         readme_figures.load_run(readme_figures.SCRIPTED_NO_OBSTACLES),
         readme_figures.load_gsp_forms(),
@@ -92,16 +93,16 @@ def recorded_percentages(fields):
         f"{readme_figures.DEFAULT_RUN}/eval.json",
         f"{readme_figures.SCRIPTED_NO_OBSTACLES}/eval.json",
     ]
-    records = []
+    documents = []
     for path in paths:
         with open(path) as f:
-            records.append(json.load(f))
+            documents.append(json.load(f))
     gsp_forms = readme_figures.load_gsp_forms()
-    records += list(gsp_forms["forms"].values()) if gsp_forms else []
+    documents += list(gsp_forms["forms"].values()) if gsp_forms else []
     # The paper's own Table I, which the strong cells are set against.
-    records.append({"success_rate": 0.0, "paper": [v / 100 for v in paper.PAPER_TABLE1.values()]})
+    documents.append({"success_rate": 0.0, "paper": [v / 100 for v in cells.PAPER_TABLE1.values()]})
     found = set()
-    for record in records:
+    for record in documents:
         if "success_rate" in record:  # not a summary of another kind (paper_analysis.json)
             found |= rates_in({k: record.get(k) for k in fields})
     return found
@@ -176,12 +177,12 @@ def test_wrapped_prose_keeps_numbers_and_code_whole_and_starts_no_list():
 
 
 def test_a_report_on_a_scratch_root_leaves_the_readmes_alone(tmp_path, monkeypatch):
-    monkeypatch.setattr(paper, "RESULTS_MD", str(tmp_path / "RESULTS.md"))
+    monkeypatch.setattr(report, "RESULTS_MD", str(tmp_path / "RESULTS.md"))
     monkeypatch.setattr(
         readme_figures, "write_readmes", lambda: pytest.fail("a scratch root rewrote the READMEs")
     )
     monkeypatch.setattr(
-        "benchmarks.paper_analysis.make_record_figures", lambda results, directory: None
+        "benchmarks.paper.report.make_record_figures", lambda results, directory: None
     )
-    paper.write_report(str(tmp_path))
+    report.write_report(str(tmp_path))
     assert os.path.isfile(tmp_path / "RESULTS.md")

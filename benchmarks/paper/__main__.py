@@ -1,0 +1,64 @@
+"""`python -m benchmarks.paper`: run the grid's cells, or only regenerate its report."""
+
+import argparse
+import os
+
+from benchmarks.paper import __doc__ as PACKAGE_DOC
+from benchmarks.paper.cells import PARTS, TABLE2_BUDGET, estimate_seconds, grid, select
+from benchmarks.paper.records import ROOT, fmt, is_done, load_results
+from benchmarks.paper.report import write_report
+from benchmarks.paper.running import run_cell
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=PACKAGE_DOC.splitlines()[0])
+    parser.add_argument(
+        "parts",
+        nargs="*",
+        help="parts or cell-name patterns, run in order (default: every part)",
+    )
+    parser.add_argument("--ticks", type=int, default=36_000, help="training ticks per cell")
+    parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--list", action="store_true", help="list cells and the estimate")
+    parser.add_argument(
+        "--report",
+        action="store_true",
+        help="only regenerate docs/RESULTS.md and the READMEs' generated blocks",
+    )
+    parser.add_argument(
+        "--figures", action="store_true", help="also redo the figures and analyses (docs/figures)"
+    )
+    parser.add_argument("--root", default=ROOT)
+    args = parser.parse_args(argv)
+    os.makedirs(args.root, exist_ok=True)
+    # --report and --figures only read finished cells: they never start training.
+    if args.parts and (args.report or args.figures):
+        parser.error("--report and --figures take no parts: they never train")
+    if not (args.report or args.figures):
+        try:
+            todo = [c for c in select(grid(), args.parts or PARTS) if not is_done(c, args.root)]
+        except ValueError as error:
+            parser.error(str(error))
+        total = sum(estimate_seconds(c, args.ticks, args.seeds) for c in todo)
+        print(
+            f"{len(todo)} cells to run, estimated {total / 3600:.1f} h on the 2-core machine "
+            f"({args.ticks} ticks x {args.seeds} seeds each, Table II {TABLE2_BUDGET}x the ticks)",
+            flush=True,
+        )
+        for c in todo:
+            print(f"  {c['name']}: ~{estimate_seconds(c, args.ticks, args.seeds) / 60:.0f} min")
+        if not args.list:
+            for c in todo:
+                record = run_cell(c, args.ticks, args.seeds, args.root)
+                print(f"{c['name']}: {fmt(record)}", flush=True)
+                write_report(args.root)
+    if args.figures:
+        from benchmarks.paper.analyses import make_figures  # JAX: imported only when asked for
+
+        make_figures(load_results(args.root), args.root)
+    if args.report or args.figures or not args.list:
+        write_report(args.root)
+
+
+if __name__ == "__main__":
+    main()

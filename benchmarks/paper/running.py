@@ -1,0 +1,118 @@
+"""Running a cell: the `jaxswarm.run` command that trains it, resuming it where it stopped, and
+the record it leaves (benchmarks/results/paper/<cell>.json, written atomically)."""
+
+import json
+import os
+import time
+
+from benchmarks.common import environment_record
+from benchmarks.paper.cells import cell_ticks
+from benchmarks.paper.records import ROOT, cell_path
+from jaxswarm.files import write_json_atomically
+
+EVAL_EVERY_CHUNKS = 3  # 3 chunks of 2000 ticks
+
+
+def training_wall_s(rows, last_session_s):
+    """Wall time of a run over all its sessions: `wall_s` in metrics.jsonl restarts at 0 when a
+    run resumes, so each session's last value is summed; the last session counts in full
+    (`last_session_s`, eval.json's figure, includes the final evaluation)."""
+    finished, previous = 0.0, 0.0
+    for row in rows:
+        if row["wall_s"] < previous:  # a resumed session began
+            finished += previous
+        previous = row["wall_s"]
+    return finished + last_session_s
+
+
+def cell_argv(c, ticks, seeds, out):
+    """The `jaxswarm.run` arguments that train cell c from scratch."""
+    argv = [
+        "--algo",
+        c["algo"],
+        "--method",
+        c["method"],
+        "--obstacles",
+        c["obstacles"],
+        "--robots",
+        str(c["robots"]),
+        "--steps",
+        str(ticks),
+        "--seeds",
+        str(seeds),
+        "--out",
+        out,
+        "--no-progress",
+        # Test success every EVAL_EVERY_CHUNKS chunks, for the time-to-learn curves.
+        "--set",
+        f"eval_every={EVAL_EVERY_CHUNKS}",
+    ]
+    if c["failures"]:
+        argv.append("--failures")
+    if c.get("preset"):  # grid cells use the CLI's fast preset; other benchmarks name theirs
+        argv += ["--preset", c["preset"]]
+    for key, value in c["extra"].items():
+        argv += ["--set", f"{key}={value}"]
+    return argv
+
+
+def run_cell(c, ticks, seeds, root=ROOT, runner=None):
+    """Trains and evaluates one cell, then writes its JSON. `runner` is jaxswarm.run.main."""
+    if runner is None:
+        from jaxswarm.run import main as runner
+    out = os.path.join(root, c["name"])
+    if os.path.isfile(os.path.join(out, "config.json")) and os.path.isdir(
+        os.path.join(out, "checkpoints")
+    ):
+        argv = ["--out", out, "--resume", "--no-progress"]
+    else:
+        argv = cell_argv(c, cell_ticks(c, ticks), seeds, out)
+    start = time.time()
+    code = runner(argv)
+    if code != 0:
+        raise RuntimeError(f"cell {c['name']} failed (exit code {code}); its folder is {out}")
+    report = json.load(open(os.path.join(out, "eval.json")))
+    config = json.load(open(os.path.join(out, "config.json")))
+    rows = [json.loads(line) for line in open(os.path.join(out, "metrics.jsonl"))]
+    wall_s = training_wall_s(rows, report.get("train_wall_s", time.time() - start))
+    # Greedy test success during training (every eval_every chunks): time-to-learn per seed.
+    curve = [
+        {"tick": r["tick"], "wall_s": r["wall_s"], "per_seed": r["eval_per_seed"]}
+        for r in rows
+        if "eval_per_seed" in r
+    ]
+    record = {
+        **c,
+        "success_rate": report["success_rate"],
+        "ci95": report["ci95"],
+        "per_seed": report["per_seed"],
+        "episodes": report["episodes"],
+        "scripted_success_rate": report.get("scripted_success_rate"),
+        # the second test set, 1000 layouts (absent from cells run before it existed)
+        **{k: v for k, v in report.items() if k.endswith("_1000")},
+        "train_wall_s": wall_s,
+        "curve": curve,
+        # The gate's curriculum opening when training stopped (tests use env.gate_opening).
+        "final_gate_opening": rows[-1].get("gate_opening") if c["obstacles"] == "gate" else None,
+        # The from-scratch command, also for a cell that was resumed to finish.
+        "command": "python -m jaxswarm.run "
+        + " ".join(cell_argv(c, config["config"]["total_ticks"], config["seeds"], out)),
+        "config": config,
+        **environment_record(),
+    }
+    write_json_atomically(cell_path(c, root), record)
+    return record
+
+
+# ------------------------------------------------------------------------------------------
+# the results document
+
+
+def from_scratch_command(record):
+    """The from-scratch command of a cell record (older records may hold a --resume one)."""
+    c = {k: record[k] for k in ("name", "part", "algo", "method", "obstacles", "robots")}
+    c.update(failures=record["failures"], extra=record["extra"])
+    config = record["config"]
+    ticks = config["config"].get("total_ticks", "?")
+    out = os.path.join(ROOT, record["name"])
+    return "python -m jaxswarm.run " + " ".join(cell_argv(c, ticks, config["seeds"], out))
