@@ -17,7 +17,6 @@ from benchmarks.paper.cells import (
     ALGOS,
     OBSTACLE_SETS,
     PAPER_TABLE1,
-    TABLE2_BUDGET,
     TD3_ABLATIONS,
     ablation_records,
     cell,
@@ -25,7 +24,7 @@ from benchmarks.paper.cells import (
     table2_cell,
 )
 from benchmarks.paper.claims import relation
-from benchmarks.paper.records import ROOT, SUPERSEDED, load_results, scripted_rates
+from benchmarks.paper.records import EARLIER, ROOT, SUPERSEDED, load_results, scripted_rates
 from jaxswarm.files import write_text_atomically
 
 README_MD = "README.md"
@@ -36,8 +35,8 @@ SCRIPTED_NO_OBSTACLES = os.path.join("benchmarks", "results", "scripted_0")
 GSP_FORMS = os.path.join("benchmarks", "results", "gsp_forms", "summary.json")
 # Learning levers (issue 12), one CLI run folder each with a run.json naming the lever and command.
 LEVERS = os.path.join("benchmarks", "results", "levers")
-# The strong preset's 5-seed cells (python -m benchmarks.strong), in the paper grid's schema.
-STRONG = os.path.join("benchmarks", "results", "strong")
+# The strong preset's cells are the paper grid's Table I cells (benchmarks.strong runs them).
+STRONG = ROOT
 # Which generated blocks each file holds, in order.
 README_BLOCKS = {
     README_MD: ("default-run", "why-dqn", "strong", "grid-cost", "grid-summary"),
@@ -197,9 +196,10 @@ def _why_dqn_block(results):
     if not (dqn and td3 and ddpg):
         return "Why DQN by default: the paper grid's 2-cylinder GSP cells have not all been run."
     text = (
-        f"Why DQN by default: in the paper grid, with the same {_thousands(_ticks(dqn))} ticks on "
+        f"Why DQN by default: in the earlier paper grid (the fast preset, `{EARLIER}/`), with "
+        f"the same {_thousands(_ticks(dqn))} ticks on "
         f"2 cylinders, {_count(dqn)} DQN-GSP seeds reached {_seeds(dqn)}% in "
-        f"{_min_s(dqn['train_wall_s'])} (`python -m benchmarks.paper {dqn['name']}`) and "
+        f"{_min_s(dqn['train_wall_s'])} (`{dqn['name']}`) and "
         f"{_count(td3)} TD3-GSP seeds {_seeds(td3)}% in {_min_s(td3['train_wall_s'])} "
         f"(`{td3['name']}`; `docs/figures/time_to_learn_2.png` plots success against "
         "wall-clock)"
@@ -229,7 +229,7 @@ def _why_dqn_block(results):
             f"to DDPG away {verb} TD3-IC on 4 cylinders from {_pct(td3_ic['success_rate'])}% to "
             f"{_pct(min(rates))}-{_pct(max(rates))}% ({_ABLATION_WORDS.get(label, label)} the "
             f"most: seeds {_seeds(best)}% against TD3's {_seeds(td3_ic)}% and DDPG's "
-            f"{_seeds(ddpg_ic)}%; `python -m benchmarks.paper ablation`, "
+            f"{_seeds(ddpg_ic)}%; the `ablation` cells, "
             f"{min(minutes):.0f} to {max(minutes):.0f} min a cell); "
             + (
                 f"with {len(best['per_seed'])} seeds none of the changes is separable from TD3."
@@ -237,7 +237,7 @@ def _why_dqn_block(results):
                 else f"separable from TD3: {_and(separable)}."
             )
         )
-    text += f" Every cell's file is `{ROOT}/<cell>.json`."
+    text += f" Every cell's file is `{EARLIER}/<cell>.json`."
     return _wrap(text)
 
 
@@ -257,14 +257,15 @@ def _grid_cost_block(results):
         return np.median([1000 * r["train_wall_s"] / _ticks(r) for r in records])
 
     text = (
-        f"A TD3 cell with 4 robots took {span(td3)} on the 2-core machine (median "
+        "In the earlier grid (the fast preset, 36 000 ticks, 3 seeds), "
+        f"a TD3 cell with 4 robots took {span(td3)} on the 2-core machine (median "
         f"{np.median([r['train_wall_s'] for r in td3]) / 60:.0f} min), a Table II cell (8 robots, "
-        f"{TABLE2_BUDGET} times the ticks) {span(table2)}, a DQN or DDQN cell {span(q_learning)}. "
+        f"2 times the ticks) {span(table2)}, a DQN or DDQN cell {span(q_learning)}. "
         f"Per 1 000 ticks a TD3 cell took a median of {per_thousand(td3):.0f} s with 4 robots and "
         f"{per_thousand(table2):.0f} s with 8: the updates dominate, not the environment. The "
-        f"paper's {len(paper_cells)} cells (every part but the TD3 ablation) took "
+        f"earlier grid's {len(paper_cells)} paper cells (every part but the TD3 ablation) took "
         f"{sum(r['train_wall_s'] for r in paper_cells) / 3600:.1f} h of training in all. Each "
-        f"time is a cell's `train_wall_s` in `{ROOT}/<cell>.json`, on a machine often shared "
+        f"time is a cell's `train_wall_s` in `{EARLIER}/<cell>.json`, on a machine often shared "
         "with other work."
     )
     return _wrap(text)
@@ -397,8 +398,9 @@ def _grid_summary_block(results):
             )
     seeds = sorted({len(r["per_seed"]) for r in results.values()})
     return _wrap(
-        f"What they say, in short ({' or '.join(map(str, seeds))} seeds a cell, 95% intervals; "
-        f"every number is in `docs/RESULTS.md` and `{ROOT}/<cell>.json`): " + " ".join(sentences)
+        "What the earlier grid (the fast preset) says, in short "
+        f"({' or '.join(map(str, seeds))} seeds a cell, 95% intervals; "
+        f"every number is in `docs/RESULTS.md` and `{EARLIER}/<cell>.json`): " + " ".join(sentences)
     )
 
 
@@ -425,7 +427,7 @@ def _scripted_block(results, scripted_run):
         "`python -m jaxswarm.run --algo scripted --obstacles X` (face the goal, then drive), with "
         f"the fast preset's wheel change bound of {env['max_wheel_delta']:g} cm/s per tick, on "
         f"the {four['episodes']} test layouts: {_and(parts)} (`scripted_success_rate` in "
-        f"`{ROOT}/*.json`: every grid cell evaluates it beside its seeds)."
+        f"`{EARLIER}/*.json`: every grid cell evaluates it beside its seeds)."
     )
     return _wrap(text)
 
@@ -435,16 +437,16 @@ def _three_seeds_block(results, superseded):
     rows = [
         ("TD3-GSP, 2 cylinders, " + before, SUPERSEDED, superseded, ("table1", "td3", "gsp", "2")),
         ("TD3-IC, 2 cylinders, " + before, SUPERSEDED, superseded, ("table1", "td3", "ic", "2")),
-        ("TD3-GSP, 2 cylinders", ROOT, results, ("table1", "td3", "gsp", "2")),
-        ("TD3-IC, 2 cylinders", ROOT, results, ("table1", "td3", "ic", "2")),
-        ("DDPG-GSP, 2 cylinders", ROOT, results, ("table1", "ddpg", "gsp", "2")),
-        ("TD3-IC, 4 cylinders", ROOT, results, ("table1", "td3", "ic", "4")),
+        ("TD3-GSP, 2 cylinders", EARLIER, results, ("table1", "td3", "gsp", "2")),
+        ("TD3-IC, 2 cylinders", EARLIER, results, ("table1", "td3", "ic", "2")),
+        ("DDPG-GSP, 2 cylinders", EARLIER, results, ("table1", "ddpg", "gsp", "2")),
+        ("TD3-IC, 4 cylinders", EARLIER, results, ("table1", "td3", "ic", "4")),
     ]
     rows += [
-        (f"TD3-IC, 4 cylinders, {label}", ROOT, results, ("ablation", "td3", "ic", "4", extra))
+        (f"TD3-IC, 4 cylinders, {label}", EARLIER, results, ("ablation", "td3", "ic", "4", extra))
         for label, extra in TD3_ABLATIONS.items()
     ]
-    rows.append(("DDPG-IC, 4 cylinders", ROOT, results, ("table1", "ddpg", "ic", "4")))
+    rows.append(("DDPG-IC, 4 cylinders", EARLIER, results, ("table1", "ddpg", "ic", "4")))
     lines = [
         "| run | ticks | greedy success per seed | the evaluation before (tick) | file |",
         "|---|---|---|---|---|",
@@ -493,7 +495,7 @@ def _three_seeds_block(results, superseded):
             )
             + " (`docs/RESULTS.md`)."
         )
-    prose.append("Each cell's command is `python -m benchmarks.paper <cell>`, its name the file's.")
+    prose.append("Each cell's file holds its command; its name is the cell's.")
     return text + "\n\n" + _wrap(" ".join(prose))
 
 
@@ -584,7 +586,10 @@ def _pct1(rate):
 def _strong_block(strong):
     """The strong preset's cells against scripted and the paper's TD3-GSP."""
     if not strong:
-        return f"No strong cell has finished yet: `python -m benchmarks.strong` writes `{STRONG}/`."
+        return (
+            "No strong cell has finished yet: `python -m benchmarks.strong` writes "
+            f"`{STRONG}/table1-*.json`."
+        )
     lines = [
         "| cell | obstacles | per seed, 100 test layouts | mean | scripted | paper TD3-GSP "
         "| per seed, 1000 layouts | mean | scripted | every seed above scripted "
@@ -616,13 +621,19 @@ def _strong_block(strong):
         commands.append(f"- {name}: `{r['command']}`")
     return (
         "\n".join(lines)
-        + f"\n\nFrom `{STRONG}/<cell>.json`, written by `python -m benchmarks.strong`; "
-        "each cell's command:\n\n" + "\n".join(commands)
+        + f"\n\nFrom `{STRONG}/<cell>.json`, the paper grid's Table I cells, written by "
+        "`python -m benchmarks.strong` (the same as `python -m benchmarks.paper table1`); each "
+        "cell's command:\n\n" + "\n".join(commands)
     )
 
 
 def load_strong(root=STRONG):
-    return load_results(root)
+    """The grid's Table I cells trained with the strong preset."""
+    return {
+        name: r
+        for name, r in load_results(root).items()
+        if r["part"] == "table1" and r.get("preset") == "strong"
+    }
 
 
 def readme_blocks(
@@ -673,10 +684,10 @@ def fill_blocks(text, blocks):
     return _BLOCK.sub(lambda m: body(m) if m["name"] in blocks else m[0], text)
 
 
-def write_readmes():
-    """Rewrites the generated blocks of README.md and benchmarks/README.md."""
-    blocks = readme_blocks(
-        load_results(ROOT),
+def current_blocks():
+    """readme_blocks of the result files as they are now."""
+    return readme_blocks(
+        load_results(EARLIER),
         load_results(SUPERSEDED),
         load_run(DEFAULT_RUN),
         load_run(SCRIPTED_NO_OBSTACLES),
@@ -684,7 +695,11 @@ def write_readmes():
         load_levers(),
         load_strong(),
     )
-    for path, named in blocks.items():
+
+
+def write_readmes():
+    """Rewrites the generated blocks of README.md and benchmarks/README.md."""
+    for path, named in current_blocks().items():
         with open(path) as f:
             text = f.read()
         filled = fill_blocks(text, named)

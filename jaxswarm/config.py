@@ -234,6 +234,8 @@ def _convert(text: str, current: Any, name: str):
         return text
     except ValueError:
         kind = type(current).__name__
+        if isinstance(current, tuple):
+            kind += f" (write it as a JSON list, e.g. {json.dumps(list(current))})"
         raise ValueError(f"{name}={text!r} is not a valid {kind}") from None
 
 

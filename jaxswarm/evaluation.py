@@ -148,11 +148,16 @@ def evaluate(env, params, policy, keys=None, stochastic: bool = False) -> Episod
     return jax.vmap(lambda k: run_episode(env, params, policy, k, stochastic))(keys)
 
 
+def t975(dof: int) -> float:
+    """The two-sided 95% quantile of Student's t with `dof` degrees of freedom (dof >= 1)."""
+    return _T975[min(dof, len(_T975)) - 1]
+
+
 def success_interval(per_seed_rates) -> tuple[float, float, float]:
     """Mean success over seeds with a 95% Student-t interval: -> (mean, low, high)."""
     rates = np.asarray(per_seed_rates, dtype=np.float64)
     mean = float(rates.mean())
     if rates.size < 2:
         return mean, mean, mean
-    half = _T975[min(rates.size - 1, len(_T975)) - 1] * rates.std(ddof=1) / np.sqrt(rates.size)
+    half = t975(rates.size - 1) * rates.std(ddof=1) / np.sqrt(rates.size)
     return mean, max(0.0, mean - half), min(1.0, mean + half)

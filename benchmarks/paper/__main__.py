@@ -4,7 +4,14 @@ import argparse
 import os
 
 from benchmarks.paper import __doc__ as PACKAGE_DOC
-from benchmarks.paper.cells import PARTS, TABLE2_BUDGET, estimate_seconds, grid, select
+from benchmarks.paper.cells import (
+    PARTS,
+    cell_seeds,
+    cell_ticks,
+    estimate_seconds,
+    grid,
+    select,
+)
 from benchmarks.paper.records import ROOT, fmt, is_done, load_results
 from benchmarks.paper.report import write_report
 from benchmarks.paper.running import run_cell
@@ -17,8 +24,15 @@ def main(argv=None):
         nargs="*",
         help="parts or cell-name patterns, run in order (default: every part)",
     )
-    parser.add_argument("--ticks", type=int, default=36_000, help="training ticks per cell")
-    parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument(
+        "--ticks",
+        type=int,
+        default=None,
+        help="override every cell's training ticks (scratch grids)",
+    )
+    parser.add_argument(
+        "--seeds", type=int, default=None, help="override every cell's seeds (scratch grids)"
+    )
     parser.add_argument("--list", action="store_true", help="list cells and the estimate")
     parser.add_argument(
         "--report",
@@ -30,6 +44,10 @@ def main(argv=None):
     )
     parser.add_argument("--root", default=ROOT)
     args = parser.parse_args(argv)
+    for name in ("ticks", "seeds"):
+        value = getattr(args, name)
+        if value is not None and value < 1:
+            parser.error(f"--{name} {value} is out of range; allowed >= 1")
     os.makedirs(args.root, exist_ok=True)
     # --report and --figures only read finished cells: they never start training.
     if args.parts and (args.report or args.figures):
@@ -39,17 +57,24 @@ def main(argv=None):
             todo = [c for c in select(grid(), args.parts or PARTS) if not is_done(c, args.root)]
         except ValueError as error:
             parser.error(str(error))
+        every = [c for c in grid() if c in select(grid(), args.parts or PARTS)]
+        whole = sum(estimate_seconds(c, args.ticks, args.seeds) for c in every)
         total = sum(estimate_seconds(c, args.ticks, args.seeds) for c in todo)
         print(
-            f"{len(todo)} cells to run, estimated {total / 3600:.1f} h on the 2-core machine "
-            f"({args.ticks} ticks x {args.seeds} seeds each, Table II {TABLE2_BUDGET}x the ticks)",
+            f"{len(todo)} of {len(every)} cells to run, estimated {total / 3600:.1f} h on the "
+            f"2-core machine ({whole / 3600:.1f} h for all {len(every)})",
             flush=True,
         )
         for c in todo:
-            print(f"  {c['name']}: ~{estimate_seconds(c, args.ticks, args.seeds) / 60:.0f} min")
+            print(
+                f"  {c['name']}: {c['preset']} preset, {cell_ticks(c, args.ticks)} ticks x "
+                f"{cell_seeds(c, args.seeds)} seeds, "
+                f"~{estimate_seconds(c, args.ticks, args.seeds) / 60:.0f} min",
+                flush=True,
+            )
         if not args.list:
             for c in todo:
-                record = run_cell(c, args.ticks, args.seeds, args.root)
+                record = run_cell(c, args.root, ticks=args.ticks, seeds=args.seeds)
                 print(f"{c['name']}: {fmt(record)}", flush=True)
                 write_report(args.root)
     if args.figures:

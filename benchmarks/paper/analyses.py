@@ -205,6 +205,8 @@ def make_figures(
             os.path.join(figures, "table2_failures.png"), report["table2_failures"]
         )
 
+    presets = sorted({r.get("preset", "fast") for r in results.values()})
+    report["source"] = f"the TD3 cells in `{root}/` ({' and '.join(presets)} preset)"
     write_json_atomically(analysis_path, report)
     return report
 

@@ -43,23 +43,54 @@ PAPER_TABLE2 = {
 }
 ALGOS = ("dqn", "ddqn", "ddpg", "td3")
 OBSTACLE_SETS = ("2", "4", "gate")
-# Seconds per training tick of one 32-environment seed on the 2-core machine, from the grid's own
-# cells (3 seeds, 36k ticks: TD3 811 s, DQN 251 s, compile and evaluations included). 8 robots
-# cost no more than 4 (TD3-IC, 8 robots with failures: 703 s): the updates dominate, not the env.
-SECONDS_PER_TICK = {"dqn": 0.002, "ddqn": 0.002, "ddpg": 0.007, "td3": 0.008}
-# Table II's cells (8 robots, failures) train this many times the grid's budget: at the grid's
-# own budget TD3-IC learned too little there to compare methods (RESULTS.md, Table II).
-TABLE2_BUDGET = 2
-# `jaxswarm.run --seeds` trains seeds one after another through one compiled program: each seed
-# costs a whole seed's training, only the compile is shared. (SECONDS_PER_TICK above came from
-# cells whose 3 seeds were vmapped, at 0.85 of a seed each beyond the first.)
-SEED_COST = 1.0
+METHODS = ("ic", "gk", "gsp")
+# The grid trains the CLI's default preset (issue 12's) with 5 seeds a cell.
+GRID_PRESET = "strong"
+GRID_SEEDS = 5
+# Training ticks per algorithm: the strong preset's own budget for DQN and DDQN, and fewer for
+# DDPG and TD3, whose update costs about 4 DQN ones at these sizes, so that the whole grid fits
+# its 12 hours of the 2-core machine (estimate_seconds).
+GRID_TICKS = {"dqn": 60_000, "ddqn": 60_000, "ddpg": 30_000, "td3": 30_000}
+# The paper's own setting (`--preset paper`, one environment) at the budget its epsilon schedule
+# implies: 1e-6 per step from 1 to 0.01 is about a million learning iterations.
+PAPER_BUDGET_TICKS = 1_000_000
+# Seconds per training tick of one seed on the 2-core machine, by preset, algorithm and method,
+# compile and evaluations included: the strong preset's from its 5-seed cells (DQN-IC 526-706 s,
+# DQN-GSP 701-932 s for 5 x 60k ticks, measured with other work beside them), the paper
+# preset's from benchmarks.train_throughput (one environment: DQN-IC 2,457 ticks/s, DQN-GSP 172).
+SECONDS_PER_TICK = {
+    ("strong", "dqn", "ic"): 0.0022,
+    ("strong", "dqn", "gsp"): 0.0028,
+    ("strong", "ddpg", "ic"): 0.0080,
+    ("strong", "ddpg", "gsp"): 0.0090,
+    ("fast", "dqn", "ic"): 0.0020,
+    ("fast", "dqn", "gsp"): 0.0025,
+    ("fast", "ddpg", "ic"): 0.0070,
+    ("fast", "ddpg", "gsp"): 0.0080,
+    ("paper", "dqn", "ic"): 0.00045,
+    ("paper", "dqn", "gsp"): 0.0060,
+    ("paper", "ddpg", "ic"): 0.0055,
+    ("paper", "ddpg", "gsp"): 0.0090,
+}
+# Table II's cells (8 robots, failures) and their control (8 robots, none) train this many
+# times their algorithm's grid ticks.
+TABLE2_BUDGET = 1
 
 
 def cell(
-    part, algo, method, obstacles, robots=4, failures=False, extra=None, budget=1, preset="fast"
+    part,
+    algo,
+    method,
+    obstacles,
+    robots=4,
+    failures=False,
+    extra=None,
+    budget=1,
+    preset=GRID_PRESET,
+    seeds=GRID_SEEDS,
+    ticks=None,
 ):
-    """One grid cell; `budget` multiplies the grid's training ticks for it."""
+    """One grid cell: `ticks` training ticks per seed (default: GRID_TICKS[algo] x budget)."""
     name = f"{part}-{algo}-{method}-{obstacles}-n{robots}" + ("-fail" if failures else "")
     if extra:
         name += "-" + "-".join(f"{k.split('.')[-1]}{v}" for k, v in sorted(extra.items()))
@@ -74,6 +105,8 @@ def cell(
         "extra": extra or {},
         "budget": budget,
         "preset": preset,
+        "seeds": seeds,
+        "ticks": GRID_TICKS[algo] * budget if ticks is None else ticks,
     }
 
 
@@ -93,15 +126,39 @@ def grid():
             for method in ("ic", "gsp"):
                 cells.append(cell("table1", algo, method, obstacles))
         cells.append(cell("gk", "td3", "gk", obstacles))
-    for obstacles in ("2", "4"):
-        for method in ("ic", "gk", "gsp"):
-            cells.append(table2_cell(method, obstacles))
-    cells.append(cell("beyond", "td3", "gsp", "2", extra={"gsp.mode": "mse"}))
-    # The paper's own reward beside the push reward the grid uses (only the reward differs).
+    for failures in (True, False):
+        for obstacles in ("2", "4"):
+            for method in METHODS:
+                cells.append(table2_cell(method, obstacles, failures))
+    return cells + paper_budget_cells()
+
+
+def paper_budget_cells():
+    """The paper's preset at its own budget, 2 cylinders: does its reward learn given the time?
+    IC with 3 seeds; GSP, whose paper-size network costs ten DQN updates, with 1."""
+    return [
+        cell(
+            "paper_budget", algo, method, "2", preset="paper", seeds=seeds, ticks=PAPER_BUDGET_TICKS
+        )
+        for algo in ("dqn", "ddqn")
+        for method, seeds in (("ic", 3), ("gsp", 1))
+    ]
+
+
+# The earlier grid (fast preset, 36k ticks, 3 seeds) is kept, not rerun: benchmarks.paper.records.
+EARLIER_TICKS, EARLIER_SEEDS = 36_000, 3
+
+
+def earlier_grid():
+    """The earlier grid's questions beyond the tables, TD3 with the fast preset: GSP trained by
+    regression, the paper's reward, and TD3's additions to DDPG taken away one at a time."""
+    earlier = dict(preset="fast", seeds=EARLIER_SEEDS, ticks=EARLIER_TICKS)
+    cells = [cell("beyond", "td3", "gsp", "2", extra={"gsp.mode": "mse"}, **earlier)]
+    # The paper's own reward beside the push reward the grid used (only the reward differs).
     for method in ("ic", "gsp"):
-        cells.append(cell("reward", "td3", method, "2", extra={"env.reward": "paper"}))
-    cells += [cell("ablation", "td3", "ic", "4", extra=extra) for extra in TD3_ABLATIONS.values()]
-    return cells
+        cells.append(cell("reward", "td3", method, "2", extra={"env.reward": "paper"}, **earlier))
+    extras = TD3_ABLATIONS.values()
+    return cells + [cell("ablation", "td3", "ic", "4", extra=x, **earlier) for x in extras]
 
 
 def gk_comparison_cell(method, obstacles):
@@ -119,16 +176,29 @@ def ablation_records(results):
     return rows + [("DDPG", results.get(cell("table1", "ddpg", "ic", "4")["name"]))]
 
 
-def table2_cell(method, obstacles):
-    return cell("table2", "td3", method, obstacles, 8, True, budget=TABLE2_BUDGET)
+def table2_cell(method, obstacles, failures=True):
+    """Table II's TD3 cell with 8 robots and failures, or its control without failures (which
+    tells "8 robots" apart from "failures")."""
+    part = "table2" if failures else "control"
+    return cell(part, "td3", method, obstacles, 8, failures, budget=TABLE2_BUDGET)
 
 
-def cell_ticks(c, ticks):
-    """The training ticks of cell c when the grid's budget is `ticks`."""
+def cell_ticks(c, ticks=None):
+    """The training ticks of cell c: its own, or `ticks` times its budget when given (a
+    scratch grid's override); records from before cells held their ticks use the override."""
+    if ticks is None:
+        return c["ticks"]
     return ticks * c.get("budget", 1)
 
 
-PARTS = ("table1", "gk", "table2", "beyond", "reward", "ablation")
+def cell_seeds(c, seeds=None):
+    """The seeds cell c trains: its own, or `seeds` when given (a scratch grid's override)."""
+    return c.get("seeds", GRID_SEEDS) if seeds is None else seeds
+
+
+PARTS = ("table1", "gk", "table2", "control", "paper_budget")
+# The earlier grid's parts (the fast preset, 3 seeds), kept in its own folder, not rerun.
+EARLIER_PARTS = ("beyond", "reward", "ablation")
 
 
 def select(cells, patterns):
@@ -147,6 +217,8 @@ def select(cells, patterns):
     return chosen
 
 
-def estimate_seconds(c, ticks, seeds):
-    per_seed = SECONDS_PER_TICK[c["algo"]] * cell_ticks(c, ticks)
-    return per_seed * (1 + SEED_COST * (seeds - 1)) + 60.0  # + compile and evaluation
+def estimate_seconds(c, ticks=None, seeds=None):
+    """Wall seconds of training cell c on the 2-core machine (seeds one after another)."""
+    family = "dqn" if c["algo"] in ("dqn", "ddqn") else "ddpg"
+    per_tick = SECONDS_PER_TICK[(c["preset"], family, "gsp" if c["method"] == "gsp" else "ic")]
+    return per_tick * cell_ticks(c, ticks) * cell_seeds(c, seeds) + 60.0  # + compile

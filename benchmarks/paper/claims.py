@@ -1,10 +1,28 @@
 """The claims: how two cells stand against each other by their 95% intervals over seeds, and
-the "Claims, from our numbers" section of docs/RESULTS.md (SPEC section 7)."""
+the "Claims, from our numbers" section of docs/RESULTS.md (SPEC section 7).
+
+Two cells are separable when their 95% Student-t intervals over seeds do not overlap (a cell
+against the scripted controller: when the interval excludes its one number). That holds when
+
+    |mean_a - mean_b| > t(n - 1) * (sd_a + sd_b) / sqrt(n)
+
+with n seeds per cell and sd the seed-to-seed standard deviations, so at a pair's observed
+spread one can say which difference n seeds would separate, and how many seeds the observed
+difference needs. Both are reported where a pair is not separable: "not separable" then reads
+as "equal" (a small difference that many seeds would need) or as "too few seeds".
+"""
 
 import numpy as np
 
 from benchmarks.paper.cells import ALGOS, OBSTACLE_SETS, cell, gk_comparison_cell, table2_cell
 from benchmarks.paper.records import fmt
+from jaxswarm.evaluation import t975
+
+# The seeds a grid cell trains (issue 13), at which the smallest separable difference is given.
+PLANNED_SEEDS = 5
+# "Seeds to separate" stops counting here.
+MOST_SEEDS = 100
+LAYOUT_SETS = (("", "100 test layouts"), ("_1000", "1000-layout set"))
 
 
 def relation(a, b):
@@ -21,64 +39,219 @@ def compare(a, b, a_name, b_name):
     return f"{a_name} {relation(a, b)} {b_name} ({fmt(a)} vs {fmt(b)})"
 
 
-def claims_section(results, analysis=None):
-    """The claims section: each pair the paper compares, separable or not."""
-    lines = [
-        "",
-        "## Claims, from our numbers",
-        "",
-        "With 3 seeds a 95% interval is wide (the t quantile is 4.3), so most single pairs are",
-        "not separable; the pooled line after them compares the means over every pair run.",
-        "",
-    ]
-    verdicts, differences = [], []
+def seed_rates(record, layouts=""):
+    """Per-seed success of a cell on a layout set ("" the 100 test layouts, "_1000" the 1000),
+    or None when the cell was not evaluated there."""
+    per_seed = record.get("per_seed" + layouts)
+    return None if not per_seed else np.asarray(list(per_seed.values()), np.float64)
+
+
+def _spread(rates):
+    return float(rates.std(ddof=1)) if rates.size > 1 else 0.0
+
+
+def separable_difference(spread_sum, seeds):
+    """The smallest |difference| that `seeds` seeds per cell separate at these spreads."""
+    return t975(seeds - 1) * spread_sum / np.sqrt(seeds) if seeds > 1 else float("inf")
+
+
+def seeds_to_separate(difference, spread_sum):
+    """How many seeds per cell would separate `difference` at these spreads (None: more than
+    MOST_SEEDS, or no difference at all)."""
+    for seeds in range(2, MOST_SEEDS + 1):
+        if abs(difference) > separable_difference(spread_sum, seeds):
+            return seeds
+    return None
+
+
+def separation(a, b, layouts=""):
+    """Cell record a against cell record b, or against a fixed rate b (the scripted controller),
+    on one layout set -> dict, or None when either side is missing there.
+
+    Keys: difference (a - b, points), relation ("beats", "loses to", "is not separable from"),
+    seeds (a's), smallest_separable (points, at PLANNED_SEEDS seeds), seeds_needed.
+    """
+    ra = seed_rates(a, layouts)
+    if ra is None:
+        return None
+    if isinstance(b, dict):
+        rb = seed_rates(b, layouts)
+        if rb is None:
+            return None
+        mean_b, spread_b, seeds = rb.mean(), _spread(rb), min(ra.size, rb.size)
+    elif b is None:
+        return None
+    else:
+        mean_b, spread_b, seeds = float(b), 0.0, ra.size
+    difference = ra.mean() - mean_b
+    spread_sum = _spread(ra) + spread_b
+    margin = separable_difference(spread_sum, seeds)
+    if difference > margin:
+        verdict = "beats"
+    elif difference < -margin:
+        verdict = "loses to"
+    else:
+        verdict = "is not separable from"
+    return {
+        "difference": 100 * difference,
+        "relation": verdict,
+        "seeds": int(seeds),
+        "smallest_separable": 100 * separable_difference(spread_sum, PLANNED_SEEDS),
+        "seeds_needed": seeds_to_separate(difference, spread_sum),
+    }
+
+
+def claim_pairs(results):
+    """(claim, label, a, b, a name, b name) for every pair SPEC section 7's claims compare whose
+    cells have been run; b is a record, or the scripted controller's rates for claim 1."""
+    pairs = []
+    for obstacles in OBSTACLE_SETS:
+        for algo in ALGOS:
+            ic = results.get(cell("table1", algo, "ic", obstacles)["name"])
+            if ic and ic.get("scripted_success_rate") is not None:
+                scripted = {
+                    layouts: ic.get("scripted_success_rate" + layouts) for layouts, _ in LAYOUT_SETS
+                }
+                label = f"{algo.upper()}, obstacles {obstacles}"
+                pairs.append(("IC alone learns the task", label, ic, scripted, "IC", "scripted"))
     for obstacles in OBSTACLE_SETS:
         for algo in ALGOS:
             ic = results.get(cell("table1", algo, "ic", obstacles)["name"])
             gsp = results.get(cell("table1", algo, "gsp", obstacles)["name"])
             if ic and gsp:
-                verdicts.append(
-                    f"- {algo.upper()}, obstacles {obstacles}: {compare(gsp, ic, 'GSP', 'IC')}."
+                label = f"{algo.upper()}, obstacles {obstacles}"
+                pairs.append(("GSP beats IC", label, gsp, ic, "GSP", "IC"))
+    for obstacles in OBSTACLE_SETS:
+        gk = results.get(gk_comparison_cell("gk", obstacles)["name"])
+        gsp = results.get(gk_comparison_cell("gsp", obstacles)["name"])
+        if gk and gsp:
+            label = f"TD3, obstacles {obstacles}"
+            pairs.append(("GSP matches or beats GK", label, gsp, gk, "GSP", "GK"))
+    for failures, words in ((True, "8 robots with failures"), (False, "8 robots, no failures")):
+        for obstacles in ("2", "4"):
+            cells = {
+                m: results.get(table2_cell(m, obstacles, failures)["name"]) for m in ("gk", "gsp")
+            }
+            if cells["gk"] and cells["gsp"]:
+                label = f"TD3, {words}, obstacles {obstacles}"
+                pairs.append(
+                    ("GSP matches or beats GK", label, cells["gsp"], cells["gk"], "GSP", "GK")
                 )
-                differences.append(100 * (gsp["success_rate"] - ic["success_rate"]))
+    return pairs
+
+
+def _verdict(s):
+    return "not run there" if s is None else f"{s['relation']} ({s['difference']:+.1f})"
+
+
+def _power(s):
+    if s is None or s["relation"] != "is not separable from":
+        return "-", "-"
+    needed = s["seeds_needed"]
+    return (
+        f"{s['smallest_separable']:.1f}",
+        f"more than {MOST_SEEDS}" if needed is None else str(needed),
+    )
+
+
+def claim_rows(results):
+    """One dict per compared pair: its claim, label and the separation on each layout set."""
+    rows = []
+    for claim, label, a, b, a_name, b_name in claim_pairs(results):
+        if isinstance(b, dict) and "per_seed" not in b:  # the scripted controller's rates
+            by_set = {layouts: separation(a, b[layouts], layouts) for layouts, _ in LAYOUT_SETS}
+        else:
+            by_set = {layouts: separation(a, b, layouts) for layouts, _ in LAYOUT_SETS}
+        rows.append(
+            {"claim": claim, "pair": f"{label}: {a_name} vs {b_name}", "separation": by_set}
+        )
+    return rows
+
+
+def claims_section(results, analysis=None):
+    """The claims section: each pair the paper compares, separable or not, and if not, what it
+    would take."""
+    rows = claim_rows(results)
+    lines = [
+        "",
+        "## Claims, from our numbers",
+        "",
+        "Each claim of SPEC section 7, pair by pair: separable (the two 95% intervals over seeds",
+        "do not overlap; against the scripted controller, the interval excludes its number) or",
+        "not, with the difference of the means in points, on the 100 test layouts and on the",
+        "1000-layout set (no sampling noise to speak of: what remains is the seeds' own spread).",
+        'Where the 1000-layout verdict is "not separable", the last two columns say what it',
+        "would take, at that pair's observed seed-to-seed spread: the smallest difference that",
+        f"{PLANNED_SEEDS} seeds per cell could separate, and how many seeds per cell would",
+        "separate the observed difference.",
+        "",
+    ]
+    if rows:
+        lines += [
+            "| claim | pair | 100 test layouts | 1000 layouts | smallest separable, "
+            f"{PLANNED_SEEDS} seeds | seeds to separate |",
+            "|---|---|---|---|---|---|",
+        ]
+        for row in rows:
+            on_100, on_1000 = row["separation"][""], row["separation"]["_1000"]
+            smallest, needed = _power(on_1000 if on_1000 is not None else on_100)
+            lines.append(
+                f"| {row['claim']} | {row['pair']} | {_verdict(on_100)} | {_verdict(on_1000)} | "
+                f"{smallest} | {needed} |"
+            )
+    else:
+        lines.append("- No pair of the claims has been run yet.")
+    lines += [""] + _summary_lines(results, rows, analysis or {})
+    return lines
+
+
+def _summary_lines(results, rows, analysis):
+    """One line per claim: how many of its pairs hold, fail or cannot be told apart."""
+    lines = []
+    for claim in dict.fromkeys(row["claim"] for row in rows):
+        counts = {"beats": 0, "loses to": 0, "is not separable from": 0}
+        for row in rows:
+            if row["claim"] == claim:
+                s = row["separation"]["_1000"] or row["separation"][""]
+                counts[s["relation"]] += 1
+        lines.append(
+            f"- {claim}: holds in {counts['beats']}, fails in {counts['loses to']}, not separable "
+            f"in {counts['is not separable from']} of "
+            f"{sum(counts.values())} pair(s) (on the 1000-layout set where the cells have it)."
+        )
+    differences = [
+        100 * (gsp["success_rate"] - ic["success_rate"])
+        for obstacles in OBSTACLE_SETS
+        for algo in ALGOS
+        if (ic := results.get(cell("table1", algo, "ic", obstacles)["name"]))
+        and (gsp := results.get(cell("table1", algo, "gsp", obstacles)["name"]))
+    ]
     if differences:
         wins = sum(d > 0 for d in differences)
-        verdicts.append(
+        lines.append(
             f"- Pooled: GSP's mean is above IC's in {wins} of {len(differences)} pairs, by "
             f"{np.mean(differences):+.0f} points on average (the paper: above in all 12)."
         )
-    ic_cells = [r for r in results.values() if r["method"] == "ic" and r["part"] == "table1"]
-    if ic_cells:
-        rates = [100 * v for r in ic_cells for v in r["per_seed"].values()]
-        verdicts.append(
-            f"- IC alone learns the task: across the {len(ic_cells)} Table I IC cell(s) run, "
-            f"single seeds reached {min(rates):.0f}% to {max(rates):.0f}% (the scripted "
-            "controller's numbers are under Table I)."
-        )
-    for name, by_size in (analysis or {}).get("transfer", {}).items():
+    for name, by_size in analysis.get("transfer", {}).items():
         others = ", ".join(
             f"{n}: {100 * t['success_rate']:.0f}%" for n, t in by_size.items() if n != "4"
         )
         if "4" in by_size:
-            verdicts.append(
+            lines.append(
                 f"- Other swarm sizes: the 4-robot {name} policy (2 cylinders, "
                 f"{100 * by_size['4']['success_rate']:.0f}% with 4 robots) runs with {others}."
             )
-    lines += verdicts or ["- No pair of IC and GSP cells has been run yet."]
-    # The paper's order with global information: GSP above GK above IC.
-    ordered = (("gsp", "ic"), ("gsp", "gk"), ("gk", "ic"))
+    ordered = (("gk", "ic"),)  # the paper's order with global information: GK above IC
     for obstacles in OBSTACLE_SETS:
-        four = {
-            m: results.get(gk_comparison_cell(m, obstacles)["name"]) for m in ("ic", "gk", "gsp")
-        }
-        for a, b in ordered[1:]:  # GSP against IC is among the Table I verdicts above
-            if four[a] and four[b]:
+        three = {m: results.get(gk_comparison_cell(m, obstacles)["name"]) for m in ("ic", "gk")}
+        for a, b in ordered:
+            if three[a] and three[b]:
                 lines.append(
                     f"- TD3, obstacles {obstacles}: "
-                    f"{compare(four[a], four[b], a.upper(), b.upper())}."
+                    f"{compare(three[a], three[b], a.upper(), b.upper())}."
                 )
     for obstacles in ("2", "4"):
-        table2 = {m: results.get(table2_cell(m, obstacles)["name"]) for m in ("ic", "gk", "gsp")}
+        table2 = {m: results.get(table2_cell(m, obstacles)["name"]) for m in ("ic", "gk")}
         for a, b in ordered:
             if table2[a] and table2[b]:
                 lines.append(

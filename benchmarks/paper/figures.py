@@ -170,10 +170,12 @@ def save_curves_plot(path, records_by_label, title):
     plt.close(fig)
 
 
-def make_record_figures(results, figures=FIGURES_DIR):
+def make_record_figures(results, figures=FIGURES_DIR, earlier=None):
     """The learning-curve figures, drawn from the cell records alone (no checkpoint, no JAX):
-    cheap enough to redraw with every report, so they follow the grid as it fills."""
+    cheap enough to redraw with every report, so they follow the grid as it fills. The reward
+    and ablation figures are the earlier grid's questions: drawn from `earlier` when given."""
     os.makedirs(figures, exist_ok=True)
+    beyond = results if earlier is None else earlier
 
     def found(panels, min_lines):
         """`panels` without the cells not yet run, and without the panels left with fewer than
@@ -207,8 +209,8 @@ def make_record_figures(results, figures=FIGURES_DIR):
             "TD3, 2 cylinders: the paper's reward beside the push reward",
             {
                 f"TD3-{m.upper()}": {
-                    "push reward": results.get(cell("table1", "td3", m, "2")["name"]),
-                    "paper reward": results.get(
+                    "push reward": beyond.get(cell("table1", "td3", m, "2")["name"]),
+                    "paper reward": beyond.get(
                         cell("reward", "td3", m, "2", extra={"env.reward": "paper"})["name"]
                     ),
                 }
@@ -219,7 +221,7 @@ def make_record_figures(results, figures=FIGURES_DIR):
     }
     curve_figures["curves_ablation.png"] = (
         "TD3-IC, 4 cylinders: one of TD3's additions to DDPG taken away",
-        {"IC, obstacles 4": dict(ablation_records(results))},
+        {"IC, obstacles 4": dict(ablation_records(beyond))},
         3,
     )
     for o in OBSTACLE_SETS:

@@ -14,6 +14,14 @@ ROOT = os.path.join("benchmarks", "results", "paper")
 ANALYSIS = os.path.join("benchmarks", "results", "paper_analysis.json")
 # Cells trained before a fix that changed what they measure, kept for comparison (never redone).
 SUPERSEDED = os.path.join("benchmarks", "results", "paper_superseded")
+# The earlier grid: the fast preset, 36k ticks and 3 seeds a cell, superseded by the grid of
+# issue 13 (the strong preset, 5 seeds); its questions beyond the tables are not rerun.
+EARLIER = os.path.join("benchmarks", "results", "paper_fast_3_seeds")
+EARLIER_WHY = (
+    "trained with the fast preset, 36 000 ticks and 3 seeds a cell; with policies that swung "
+    "between 20% and 90% its intervals were mostly too wide to separate any pair (the grid above "
+    "redoes its tables with the strong preset and 5 seeds)"
+)
 # Cells run at a budget the grid no longer uses, kept as the reason it changed (Table II's).
 SHORT_BUDGET = os.path.join("benchmarks", "results", "paper_short_budget")
 SUPERSEDED_WHY = (
@@ -52,18 +60,27 @@ def load_results(root=ROOT):
     return results
 
 
-def fmt(record):
+def fmt(record, layouts=""):
+    """ "mean [low, high]" in percent on a layout set ("" the 100 test layouts, whole points;
+    "_1000" the 1000-layout set, one decimal), or why there is no number."""
     if record is None:
         return "not run"
-    low, high = record["ci95"]
-    return f"{100 * record['success_rate']:.0f} [{100 * low:.0f}, {100 * high:.0f}]"
+    if "success_rate" + layouts not in record:
+        return "not evaluated"
+    low, high = record["ci95" + layouts]
+    digits = 1 if layouts else 0
+    rate = record["success_rate" + layouts]
+    return f"{100 * rate:.{digits}f} [{100 * low:.{digits}f}, {100 * high:.{digits}f}]"
 
 
-def scripted_rates(results, robots=4):
-    """The scripted controller's success per obstacle set, as evaluated beside the cells of
-    `robots` robots (8-robot cells are Table II's, with failures)."""
+def scripted_rates(results, robots=4, layouts="", failures=None):
+    """The scripted controller's success per obstacle set on a layout set, as evaluated beside
+    the cells of `robots` robots (and, when given, with or without failures)."""
     rates = {}
+    key = "scripted_success_rate" + layouts
     for record in results.values():
-        if record.get("scripted_success_rate") is not None and record["robots"] == robots:
-            rates.setdefault(record["obstacles"], record["scripted_success_rate"])
+        if record.get(key) is None or record["robots"] != robots:
+            continue
+        if failures is None or record["failures"] == failures:
+            rates.setdefault(record["obstacles"], record[key])
     return {o: rates[o] for o in cells.OBSTACLE_SETS if o in rates}

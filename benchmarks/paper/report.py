@@ -8,12 +8,18 @@ import numpy as np
 
 from benchmarks.paper.cells import (
     ALGOS,
+    EARLIER_PARTS,
+    GRID_PRESET,
+    GRID_SEEDS,
+    GRID_TICKS,
+    METHODS,
     OBSTACLE_SETS,
+    PAPER_BUDGET_TICKS,
     PAPER_TABLE1,
     PAPER_TABLE2,
-    TABLE2_BUDGET,
     ablation_records,
     cell,
+    estimate_seconds,
     gk_comparison_cell,
     grid,
     table2_cell,
@@ -22,6 +28,8 @@ from benchmarks.paper.claims import claims_section, compare
 from benchmarks.paper.figures import existing_figures, make_record_figures
 from benchmarks.paper.records import (
     ANALYSIS,
+    EARLIER,
+    EARLIER_WHY,
     ROOT,
     SHORT_BUDGET,
     SUPERSEDED,
@@ -36,33 +44,67 @@ from jaxswarm.files import write_text_atomically
 RESULTS_MD = os.path.join("docs", "RESULTS.md")
 
 
-def _budget_lines(results):
-    """What the cells were trained with, and the one place they depart from the preset's default."""
-    if not results:
-        return ["No cell has been run yet.", ""]
-    # The grid's budget, each cell's ticks over its own multiple of it.
-    ticks = sorted(
-        {r["config"]["config"]["total_ticks"] // r.get("budget", 1) for r in results.values()}
-    )
-    seeds = sorted({len(r["per_seed"]) for r in results.values()})
-    hours = sum(r["train_wall_s"] for r in results.values()) / 3600
-    from jaxswarm.config import fast_config
+def _spaced(n):
+    """1000000 -> "1 000 000" (the documents' thousands separator)."""
+    return f"{n:,}".replace(",", " ")
 
-    default = fast_config().total_ticks
-    same = ticks == [default]
+
+def _budget_lines(results):
+    """What the grid's cells train with, and how much of it has run."""
+    every = grid()
+    estimate = sum(estimate_seconds(c) for c in every) / 3600
+    hours = sum(r["train_wall_s"] for r in results.values()) / 3600
+    done = sum(c["name"] in results for c in every)
     return [
-        f"Budget: {' or '.join(map(str, ticks))} training ticks of 32 environments per seed "
-        f"({TABLE2_BUDGET} times that for Table II, which says why),",
-        f"{' or '.join(map(str, seeds))} seeds per cell, "
-        + (
-            "and otherwise the fast preset's defaults (its budget included), chosen so that"
-            if same
-            else f"the fast preset's defaults otherwise (its budget is {default} ticks), so that"
-        ),
-        "the whole grid fits in about 8 hours of the 2-core machine.",
-        f"{len(results)} of {len(grid())} cells have been run, {hours:.1f} h of training in all.",
+        f"Budget: the {GRID_PRESET} preset (the CLI's default) with {GRID_SEEDS} seeds a cell and",
+        "training ticks of 32 environments per seed by algorithm ("
+        + ", ".join(f"{a.upper()} {_spaced(t)}" for a, t in GRID_TICKS.items())
+        + "); the",
+        f"paper-budget cells train the paper's preset for {_spaced(PAPER_BUDGET_TICKS)} ticks of "
+        "one environment.",
+        f"Estimated {estimate:.1f} h of the 2-core machine for all {len(every)} cells "
+        "(`python -m benchmarks.paper --list`);",
+        f"{done} of them have been run, {hours:.1f} h of training in all.",
         "",
     ]
+
+
+def _table(results, columns, rows, layouts=""):
+    """A Markdown table: rows of (label, [cell per column], [paper's number or None])."""
+    lines = ["| " + " | ".join(columns) + " |", "|---|" + "---|" * (len(columns) - 1)]
+    for label, row_cells, paper_numbers in rows:
+        entries = []
+        for c, paper in zip(row_cells, paper_numbers, strict=True):
+            record = results.get(c["name"]) if c else None
+            text = fmt(record, layouts)
+            entries.append(text if paper is None else f"{text} / {paper}")
+        lines.append(f"| {label} | " + " | ".join(entries) + " |")
+    return lines
+
+
+def _table1_rows():
+    return [
+        (
+            obstacles,
+            [cell("table1", a, m, obstacles) for a in ALGOS for m in ("ic", "gsp")],
+            [PAPER_TABLE1[(obstacles, a, m)] for a in ALGOS for m in ("ic", "gsp")],
+        )
+        for obstacles in OBSTACLE_SETS
+    ]
+
+
+def _scripted_line(results, robots=4, words="the scripted controller"):
+    on_100 = scripted_rates(results, robots)
+    on_1000 = scripted_rates(results, robots, "_1000")
+    if not on_100:
+        return f"Baseline, {words}: not yet recorded (it is evaluated with every cell)."
+    parts = []
+    for o, rate in on_100.items():
+        part = f"obstacles {o}: {100 * rate:.0f}%"
+        if o in on_1000:
+            part += f" ({100 * on_1000[o]:.1f}% on the 1000)"
+        parts.append(part)
+    return f"Baseline, {words}: " + ", ".join(parts) + "."
 
 
 def _reward_section(results):
@@ -85,7 +127,7 @@ def _reward_section(results):
     return lines
 
 
-def _beyond_section(results, analysis):
+def _beyond_section(results):
     lines = ["", "## Beyond the paper", "", "GSP trained as DDPG (the paper) or by regression:", ""]
     ddpg = results.get(cell("table1", "td3", "gsp", "2")["name"])
     mse = results.get(cell("beyond", "td3", "gsp", "2", extra={"gsp.mode": "mse"})["name"])
@@ -97,7 +139,24 @@ def _beyond_section(results, analysis):
     ]
     if ddpg and mse:
         lines += ["", f"{compare(mse, ddpg, 'Regression', 'DDPG')}."]
-    lines += _ablation_lines(results)
+    return lines + _ablation_lines(results)
+
+
+# Where the analyses in benchmarks/results/paper_analysis.json came from, when it does not say.
+ANALYSIS_SOURCE = "the earlier grid's TD3 cells (fast preset, 3 seeds)"
+
+
+def _policy_analysis_section(analysis):
+    """What the trained TD3 policies do: swarm-size transfer, the GSP probe, roles, failures."""
+    if not analysis:
+        return []
+    lines = [
+        "",
+        "## What the trained policies do",
+        "",
+        "From the checkpoints of " + analysis.get("source", ANALYSIS_SOURCE) + ", by",
+        "`python -m benchmarks.paper --figures` on the machine that trained them.",
+    ]
     transfer = analysis.get("transfer", {})
     if transfer:
         sizes = sorted({int(n) for t in transfer.values() for n in t})
@@ -175,7 +234,7 @@ def _beyond_section(results, analysis):
                 active = share.sum(axis=1) > 0
                 values.append(f"seed {seed}: {100 * share[active].max(axis=1).mean():.0f}%")
             lines.append(f"- {method}: " + "; ".join(values))
-    return lines
+    return lines + _table2_failure_lines(analysis.get("table2_failures", {}))
 
 
 def _ablation_lines(results):
@@ -253,22 +312,30 @@ def _curve_lines(results):
     ]
 
 
-def _superseded_section(results, superseded):
-    """The numbers a fix replaced, beside the ones trained since (a before/after of the fix)."""
-    if not superseded:
+def _superseded_section(results, earlier, superseded):
+    """Every table cell's numbers over the grid's history: before the fixes of 2026-12-14, the
+    earlier grid (fast preset, 3 seeds), and now (the strong preset, 5 seeds)."""
+    names = sorted(
+        {n for n, r in earlier.items() if r["part"] not in EARLIER_PARTS} | set(superseded or {})
+    )
+    if not names:
         return []
     lines = [
         "",
-        "## Superseded cells",
+        "## Each table cell over the grid's history",
         "",
-        f"Kept in `{SUPERSEDED}/`, {SUPERSEDED_WHY}. Each is redone by the grid under its",
-        "own name; the last column fills in as it is.",
+        f"Before the fix: kept in `{SUPERSEDED}/`, {SUPERSEDED_WHY}. Earlier grid: kept in",
+        f"`{EARLIER}/`. Now: the grid above, which fills in as it runs.",
         "",
-        "| cell | before the fix | now |",
-        "|---|---|---|",
+        "| cell | before the fix | earlier grid (fast, 3 seeds) | now |",
+        "|---|---|---|---|",
     ]
-    for name, record in sorted(superseded.items()):
-        lines.append(f"| {name} | {fmt(record)} | {fmt(results.get(name))} |")
+    for name in names:
+        before = (superseded or {}).get(name)
+        lines.append(
+            f"| {name} | {fmt(before) if before else '-'} | {fmt(earlier.get(name))} | "
+            f"{fmt(results.get(name))} |"
+        )
     return lines
 
 
@@ -291,10 +358,10 @@ def _differences_section(results):
         "  with its own contact model. Turning and sliding along obstacles differ; absolute",
         "  success rates are not expected to match: the differences between methods are the point.",
         "- Reward and budget: the grid uses the `push` reward with a time penalty and a wheel",
-        "  change bound of 1 cm/s per tick, 32 environments per seed and the budget above. For the",
-        "  paper's reward see its section above; in the learning check (benchmarks/README.md,",
-        "  `benchmarks/results/learning_check.jsonl`) the whole paper preset with TD3 stayed at",
-        "  0% over 60 000 ticks. The paper does not state its training length.",
+        "  change bound of 1 cm/s per tick, 32 environments per seed, 3-step returns, LayerNorm",
+        "  and the budget above. The paper's own reward and settings are the paper-budget cells",
+        "  above, and the earlier grid's reward cells below. The paper does not state its",
+        "  training length.",
         "- Seeds: each of our numbers is a mean over training seeds with a 95% Student-t interval;",
         "  the paper reports one number per cell, so a difference of a few points is within what",
         "  seed-to-seed variation alone produces here.",
@@ -328,7 +395,7 @@ def _table2_failure_lines(by_obstacles):
     methods = [m for m in ("IC", "GK", "GSP") if any(m in d for d in by_obstacles.values())]
     lines = [
         "",
-        "The same cells by the number of robots each test layout draws to fail (mean success of",
+        "Table II's cells by the number of robots each test layout draws to fail (mean success of",
         "the seeds, %; a failure tick can fall after the episode has ended, and the groups are",
         "the layouts', the same for every method):",
         "",
@@ -351,7 +418,7 @@ def _table2_failure_lines(by_obstacles):
 
 def _short_budget_lines(short_budget):
     """Why Table II trains longer, from the cells that were run at the grid's own budget."""
-    lines = [f"These cells train {TABLE2_BUDGET} times the grid's budget."]
+    lines = ["The earlier grid trained its Table II cells at twice its budget."]
     for name, record in sorted(short_budget.items()):
         seeds = ", ".join(f"{100 * v:.0f}" for v in record["per_seed"].values())
         lines.append(
@@ -363,8 +430,12 @@ def _short_budget_lines(short_budget):
     return [" ".join(lines), ""]
 
 
-def render_results(results, analysis=None, figures=(), superseded=None, short_budget=None) -> str:
-    """docs/RESULTS.md from the cell records (never typed by hand)."""
+def render_results(
+    results, analysis=None, figures=(), superseded=None, short_budget=None, earlier=None
+) -> str:
+    """docs/RESULTS.md from the cell records (never typed by hand): the grid's `results`, then
+    the earlier grid's (`earlier`, the fast preset with 3 seeds) and older `superseded` cells."""
+    earlier = earlier or {}
     lines = [
         "# Results: the paper's experiments, regenerated",
         "",
@@ -372,32 +443,23 @@ def render_results(results, analysis=None, figures=(), superseded=None, short_bu
         "`benchmarks/results/paper/*.json`; do not edit by hand. Each cell: mean success (%) on",
         "the 100 fixed test layouts over its training seeds, with the 95% Student-t interval over",
         "seeds in brackets; the paper's number after the slash. Our physics is quasi-static, not",
-        "ARGoS's dynamics, and the fast preset departs from the paper where docs/FIDELITY.md says,",
-        "so equal numbers are not expected; the comparisons between methods are the point.",
+        "ARGoS's dynamics, and the strong preset departs from the paper where docs/FIDELITY.md",
+        "says, so equal numbers are not expected; the comparisons between methods are the point.",
         "",
         *_budget_lines(results),
         "## Table I: success with obstacles, 4 robots",
         "",
-        "| obstacles | "
-        + " | ".join(f"{a.upper()}-{m.upper()}" for a in ALGOS for m in ("ic", "gsp"))
-        + " |",
-        "|---|" + "---|" * 8,
     ]
-    for obstacles in OBSTACLE_SETS:
-        row = [obstacles]
-        for algo in ALGOS:
-            for method in ("ic", "gsp"):
-                record = results.get(cell("table1", algo, method, obstacles)["name"])
-                row.append(f"{fmt(record)} / {PAPER_TABLE1[(obstacles, algo, method)]}")
-        lines.append("| " + " | ".join(row) + " |")
-    scripted = scripted_rates(results)
+    columns = ["obstacles"] + [f"{a.upper()}-{m.upper()}" for a in ALGOS for m in ("ic", "gsp")]
+    lines += _table(results, columns, _table1_rows())
+    lines += ["", _scripted_line(results), ""]
     lines += [
+        "The same cells on the 1000-layout set (another layout seed; one seed's score there",
+        "carries about a third of the 100 layouts' sampling noise):",
         "",
-        "Baseline, the scripted controller (no learning, the same 100 layouts;",
-        "`python -m jaxswarm.run --algo scripted --obstacles X`): "
-        + ", ".join(f"obstacles {o}: {100 * r:.0f}%" for o, r in scripted.items())
-        + ("." if scripted else "not yet recorded (it is evaluated with every cell)."),
     ]
+    no_paper = [(o, row_cells, [None] * len(row_cells)) for o, row_cells, _ in _table1_rows()]
+    lines += _table(results, columns, no_paper, "_1000")
     openings = [
         r["final_gate_opening"] for r in results.values() if r.get("final_gate_opening") is not None
     ]
@@ -408,47 +470,90 @@ def render_results(results, analysis=None, figures=(), superseded=None, short_bu
             "narrower every 50 finished episodes from 9.7 m) reached "
             f"{min(openings):.1f}-{max(openings):.1f} m when training stopped.",
         ]
+    lines += ["", "## GK against IC and GSP, TD3, 4 robots", ""]
+    methods = ["TD3-IC", "TD3-GK", "TD3-GSP"]
+    gk_rows = [(o, [gk_comparison_cell(m, o) for m in METHODS], [None] * 3) for o in OBSTACLE_SETS]
+    lines += _table(results, ["obstacles"] + methods, gk_rows)
+    lines += ["", "On the 1000-layout set:", ""]
+    lines += _table(results, ["obstacles"] + methods, gk_rows, "_1000")
+    lines += ["", "## Table II: TD3 with failures, 8 robots", ""]
+    table2 = [
+        (o, [table2_cell(m, o) for m in METHODS], [PAPER_TABLE2[(o, m)] for m in METHODS])
+        for o in ("2", "4")
+    ]
+    lines += _table(results, ["obstacles"] + methods, table2)
+    failing = {k: v for k, v in results.items() if v["robots"] == 8 and v["failures"]}
+    lines += ["", _scripted_line(failing, 8, "the scripted controller, 8 robots, same failures")]
     lines += [
         "",
-        "## GK against IC and GSP, TD3, 4 robots",
+        'The control: the same 8 robots without failures, which tells what "8 robots" costs',
+        "apart from what the failures cost:",
         "",
-        "| obstacles | TD3-IC | TD3-GK | TD3-GSP |",
-        "|---|---|---|---|",
     ]
-    for obstacles in OBSTACLE_SETS:
-        row = [
-            fmt(results.get(gk_comparison_cell(m, obstacles)["name"])) for m in ("ic", "gk", "gsp")
-        ]
-        lines.append(f"| {obstacles} | " + " | ".join(row) + " |")
-    lines += [
-        "",
-        "## Table II: TD3 with failures, 8 robots",
-        "",
-        *_short_budget_lines(short_budget or {}),
-        "| obstacles | TD3-IC | TD3-GK | TD3-GSP |",
-        "|---|---|---|---|",
-    ]
-    for obstacles in ("2", "4"):
-        row = [obstacles]
-        for method in ("ic", "gk", "gsp"):
-            record = results.get(table2_cell(method, obstacles)["name"])
-            row.append(f"{fmt(record)} / {PAPER_TABLE2[(obstacles, method)]}")
-        lines.append("| " + " | ".join(row) + " |")
-    scripted = scripted_rates({**(short_budget or {}), **results}, robots=8)
-    if scripted:
-        lines += [
-            "",
-            "Baseline, the scripted controller with 8 robots and the same failures: "
-            + ", ".join(f"obstacles {o}: {100 * r:.0f}%" for o, r in scripted.items())
-            + ".",
-        ]
-    lines += _table2_failure_lines((analysis or {}).get("table2_failures", {}))
+    control = [(o, [table2_cell(m, o, False) for m in METHODS], [None] * 3) for o in ("2", "4")]
+    lines += _table(results, ["obstacles"] + methods, control)
+    whole = {k: v for k, v in results.items() if v["robots"] == 8 and not v["failures"]}
+    lines += ["", _scripted_line(whole, 8, "the scripted controller, 8 robots, no failures")]
+    lines += _paper_budget_section(results)
     lines += claims_section(results, analysis)
-    lines += _reward_section(results) + _beyond_section(results, analysis or {})
-    lines += _curve_lines(results) + _superseded_section(results, superseded)
+    lines += _policy_analysis_section(analysis or {})
     lines += _differences_section(results)
+    lines += _earlier_section(earlier, short_budget or {})
+    lines += _superseded_section(results, earlier, superseded)
     lines += _figures_section(figures)
-    lines += [
+    lines += _cells_section(results)
+    return "\n".join(lines) + "\n"
+
+
+def _paper_budget_section(results):
+    cells = [c for c in grid() if c["part"] == "paper_budget"]
+    lines = [
+        "",
+        "## The paper's own setting at the paper's budget (2 cylinders)",
+        "",
+        "`--preset paper` (the paper's reward, wheel change bound, gamma, learning rates and",
+        f"networks, one environment) for {_spaced(PAPER_BUDGET_TICKS)} ticks, the budget its",
+        "epsilon schedule implies. These cells say whether the paper's reward learns when it",
+        "gets that budget, and nothing more.",
+        "",
+        "| cell | seeds | success, 100 test layouts | 1000-layout set | per seed (100) |",
+        "|---|---|---|---|---|",
+    ]
+    for c in cells:
+        record = results.get(c["name"])
+        per_seed = (
+            " / ".join(f"{100 * v:.0f}" for v in record["per_seed"].values()) + "%"
+            if record
+            else "-"
+        )
+        lines.append(
+            f"| {c['algo'].upper()}-{c['method'].upper()} | {c['seeds']} | {fmt(record)} | "
+            f"{fmt(record, '_1000')} | {per_seed} |"
+        )
+    return lines
+
+
+def _earlier_section(earlier, short_budget):
+    """The earlier grid's questions beyond the tables, with its analyses of its checkpoints."""
+    if not (earlier or short_budget):
+        return []
+    lines = [
+        "",
+        "## The earlier grid: the fast preset, 3 seeds",
+        "",
+        f"Kept in `{EARLIER}/`, {EARLIER_WHY}. Its tables stand beside the new numbers in the",
+        "next section; these are its questions beyond the tables, not rerun with the strong",
+        "preset.",
+    ]
+    if short_budget:
+        lines += ["", *_short_budget_lines(short_budget)]
+    lines += _reward_section(earlier) + _beyond_section(earlier)
+    lines += _curve_lines(earlier)
+    return lines
+
+
+def _cells_section(results):
+    lines = [
         "",
         "## Cells: time and command",
         "",
@@ -469,8 +574,7 @@ def render_results(results, analysis=None, figures=(), superseded=None, short_bu
             f"| {name} | {len(record['per_seed'])} | {record['train_wall_s']:.0f}{mark} | "
             f"`{from_scratch_command(record)}` |"
         )
-    lines += [""] + [f"{'*' * (i + 1)} {note}." for i, note in enumerate(notes)]
-    return "\n".join(lines) + "\n"
+    return lines + [""] + [f"{'*' * (i + 1)} {note}." for i, note in enumerate(notes)]
 
 
 def write_report(root):
@@ -484,11 +588,12 @@ def write_report(root):
     results = load_results(root)
     results_md = RESULTS_MD if root == ROOT else os.path.join(root, "RESULTS.md")
     figures_dir = os.path.join(os.path.dirname(results_md), "figures")
-    make_record_figures(results, figures_dir)
     superseded = load_results(SUPERSEDED) if root == ROOT else {}
     short_budget = load_results(SHORT_BUDGET) if root == ROOT else {}
+    earlier = load_results(EARLIER) if root == ROOT else {}
+    make_record_figures(results, figures_dir, earlier)
     text = render_results(
-        results, analysis, existing_figures(figures_dir), superseded, short_budget
+        results, analysis, existing_figures(figures_dir), superseded, short_budget, earlier
     )
     write_text_atomically(results_md, text)
     if root == ROOT:  # the READMEs quote the grid's own files, never a scratch root's

@@ -6,7 +6,7 @@ import os
 import time
 
 from benchmarks.common import environment_record
-from benchmarks.paper.cells import cell_ticks
+from benchmarks.paper.cells import cell_seeds, cell_ticks
 from benchmarks.paper.records import ROOT, cell_path
 from jaxswarm.files import write_json_atomically
 
@@ -49,15 +49,16 @@ def cell_argv(c, ticks, seeds, out):
     ]
     if c["failures"]:
         argv.append("--failures")
-    if c.get("preset"):  # grid cells use the CLI's fast preset; other benchmarks name theirs
+    if c.get("preset"):  # every cell names its preset; the CLI default may change
         argv += ["--preset", c["preset"]]
     for key, value in c["extra"].items():
         argv += ["--set", f"{key}={value}"]
     return argv
 
 
-def run_cell(c, ticks, seeds, root=ROOT, runner=None):
-    """Trains and evaluates one cell, then writes its JSON. `runner` is jaxswarm.run.main."""
+def run_cell(c, root=ROOT, runner=None, ticks=None, seeds=None):
+    """Trains and evaluates one cell, then writes its JSON. `runner` is jaxswarm.run.main;
+    `ticks` and `seeds` override the cell's own (a scratch grid's, or a test's)."""
     if runner is None:
         from jaxswarm.run import main as runner
     out = os.path.join(root, c["name"])
@@ -66,7 +67,7 @@ def run_cell(c, ticks, seeds, root=ROOT, runner=None):
     ):
         argv = ["--out", out, "--resume", "--no-progress"]
     else:
-        argv = cell_argv(c, cell_ticks(c, ticks), seeds, out)
+        argv = cell_argv(c, cell_ticks(c, ticks), cell_seeds(c, seeds), out)
     start = time.time()
     code = runner(argv)
     if code != 0:
@@ -111,7 +112,10 @@ def run_cell(c, ticks, seeds, root=ROOT, runner=None):
 def from_scratch_command(record):
     """The from-scratch command of a cell record (older records may hold a --resume one)."""
     c = {k: record[k] for k in ("name", "part", "algo", "method", "obstacles", "robots")}
-    c.update(failures=record["failures"], extra=record["extra"])
+    # Cells recorded before they named their preset were the fast preset's (then the default).
+    c.update(
+        failures=record["failures"], extra=record["extra"], preset=record.get("preset", "fast")
+    )
     config = record["config"]
     ticks = config["config"].get("total_ticks", "?")
     out = os.path.join(ROOT, record["name"])

@@ -6,7 +6,7 @@ import os
 import pytest
 
 from benchmarks.paper import __main__ as cli
-from benchmarks.paper import cells, figures, records, report, running
+from benchmarks.paper import cells, claims, figures, records, report, running
 
 
 def fake_runner(calls, rate=0.5):
@@ -41,6 +41,21 @@ def test_grid_covers_the_papers_tables():
     assert sum(c["part"] == "table1" for c in cells.grid()) == 24
     assert sum(c["part"] == "table2" for c in cells.grid()) == 6
     assert all(c["robots"] == 8 and c["failures"] for c in cells.grid() if c["part"] == "table2")
+    # Table II's control: the same 8 robots without failures.
+    control = [c for c in cells.grid() if c["part"] == "control"]
+    assert len(control) == 6 and all(c["robots"] == 8 and not c["failures"] for c in control)
+    # Every table cell trains the strong preset with 5 seeds; the paper-budget cells the paper's.
+    tables = [c for c in cells.grid() if c["part"] != "paper_budget"]
+    assert all(c["preset"] == "strong" and c["seeds"] == 5 for c in tables)
+    budget = [c for c in cells.grid() if c["part"] == "paper_budget"]
+    assert {(c["algo"], c["method"]) for c in budget} == {
+        ("dqn", "ic"),
+        ("ddqn", "ic"),
+        ("dqn", "gsp"),
+        ("ddqn", "gsp"),
+    }
+    assert all(c["preset"] == "paper" and c["ticks"] == 1_000_000 for c in budget)
+    assert min(c["seeds"] for c in budget) >= 1
 
 
 def test_finished_cells_are_skipped_and_half_written_ones_redone(tmp_path):
@@ -48,7 +63,7 @@ def test_finished_cells_are_skipped_and_half_written_ones_redone(tmp_path):
     c = cells.grid()[0]
     assert not records.is_done(c, root)
     calls = []
-    record = running.run_cell(c, 100, 3, root, runner=fake_runner(calls))
+    record = running.run_cell(c, root, ticks=100, seeds=3, runner=fake_runner(calls))
     assert records.is_done(c, root) and record["success_rate"] == 0.5
     assert "--seeds" in calls[0]
     assert record["curve"] == [{"tick": 10, "wall_s": 2.0, "per_seed": [0.5] * 3}]
@@ -57,7 +72,7 @@ def test_finished_cells_are_skipped_and_half_written_ones_redone(tmp_path):
         f.write('{"name": "x", "per_se')
     assert not records.is_done(c, root)
     # and running it again resumes the run folder instead of starting over
-    running.run_cell(c, 100, 3, root, runner=fake_runner(calls))
+    running.run_cell(c, root, ticks=100, seeds=3, runner=fake_runner(calls))
     assert "--resume" in calls[1]
     assert "--resume" not in records.load_results(root)[c["name"]]["command"]
     assert records.is_done(c, root)
@@ -68,25 +83,37 @@ def test_results_document_from_fixture_json(tmp_path):
     by_name = {c["name"]: c for c in cells.grid()}
     ic = by_name["table1-td3-ic-2-n4"]
     gsp = by_name["table1-td3-gsp-2-n4"]
-    running.run_cell(ic, 10, 3, root, runner=fake_runner([], rate=0.5))
-    running.run_cell(gsp, 10, 3, root, runner=fake_runner([], rate=0.9))
+    running.run_cell(ic, root, ticks=10, seeds=3, runner=fake_runner([], rate=0.5))
+    running.run_cell(gsp, root, ticks=10, seeds=3, runner=fake_runner([], rate=0.9))
     text = report.render_results(records.load_results(root))
     assert "50 [40, 60] / 91" in text  # ours with its interval, then the paper's
     assert "90 [80, 100] / 97" in text
-    assert "TD3, obstacles 2: GSP beats IC" in text
+    # equal seeds within a cell: no spread, so any difference separates
+    assert "| GSP beats IC | TD3, obstacles 2: GSP vs IC | beats (+40.0) | not run there |" in text
     assert "not run" in text  # cells without results say so
     assert "table1-td3-gsp-2-n4 | 3 | 12 |" in text
-    assert "Budget: 10 training ticks" in text and "2 of 39 cells have been run" in text
+    assert f"for all {len(cells.grid())} cells" in text and "2 of them have been run" in text
 
 
-def test_table2_cells_train_their_own_multiple_of_the_budget(tmp_path):
+def test_each_cell_trains_its_own_ticks_seeds_and_preset(tmp_path):
     c4 = cells.cell("table1", "td3", "ic", "2")
-    c8 = cells.table2_cell("ic", "2")
     assert cells.estimate_seconds(c4, 1000, 3) > cells.estimate_seconds(c4, 1000, 1)
-    assert cells.estimate_seconds(c8, 1000, 1) > cells.estimate_seconds(c4, 1000, 1)
+    assert cells.estimate_seconds(c4) > cells.estimate_seconds(c4, 1000)
+    paper_dqn = {c["name"]: c for c in cells.grid()}["paper_budget-dqn-gsp-2-n4"]
     calls = []
-    running.run_cell(c8, 100, 3, str(tmp_path), runner=fake_runner(calls))
-    assert calls[0][calls[0].index("--steps") + 1] == str(100 * cells.TABLE2_BUDGET)
+    running.run_cell(paper_dqn, str(tmp_path), runner=fake_runner(calls))
+    argv = calls[0]
+    assert argv[argv.index("--steps") + 1] == "1000000" and argv[argv.index("--seeds") + 1] == "1"
+    assert argv[argv.index("--preset") + 1] == "paper"
+    c8 = cells.table2_cell("ic", "2")
+    running.run_cell(c8, str(tmp_path / "scratch"), ticks=100, seeds=3, runner=fake_runner(calls))
+    assert calls[1][calls[1].index("--steps") + 1] == str(100 * cells.TABLE2_BUDGET)
+    assert calls[1][calls[1].index("--preset") + 1] == "strong"
+
+
+def test_the_whole_grid_fits_its_budget():
+    hours = sum(cells.estimate_seconds(c) for c in cells.grid()) / 3600
+    assert hours <= 12.0, f"the grid is estimated at {hours:.1f} h, over its 12 h"
 
 
 def test_cells_are_selected_by_part_or_pattern_in_the_order_given():
@@ -131,7 +158,7 @@ def test_every_report_redraws_the_learning_curves_of_the_cells_run(tmp_path, mon
     by_name = {c["name"]: c for c in cells.grid()}
 
     def run_and_report(name):
-        running.run_cell(by_name[name], 10, 3, str(root), runner=fake_runner([]))
+        running.run_cell(by_name[name], str(root), ticks=10, seeds=3, runner=fake_runner([]))
         cli.main(["--report", "--root", str(root)])
         assert not docs.exists()
         return sorted(os.listdir(root / "figures")), (root / "RESULTS.md").read_text()
@@ -139,31 +166,60 @@ def test_every_report_redraws_the_learning_curves_of_the_cells_run(tmp_path, mon
     drawn, text = run_and_report("table2-td3-gk-2-n8-fail")
     assert drawn == ["curves_table2.png"]  # nothing for the cells not run
     assert "(figures/curves_table2.png)" in text and "(figures/curves_table1_2.png)" not in text
-    # The reward comparison waits for both of its sides.
-    drawn, _ = run_and_report("reward-td3-ic-2-n4-rewardpaper")
-    assert "curves_reward.png" not in drawn
     drawn, text = run_and_report("table1-td3-ic-2-n4")
-    assert "curves_reward.png" in drawn and "curves_table1_2.png" in drawn
-    assert "(figures/curves_reward.png)" in text
+    assert "curves_table1_2.png" in drawn and "(figures/curves_table1_2.png)" in text
+    # The reward comparison is the earlier grid's: never drawn from a scratch grid's cells.
+    assert "curves_reward.png" not in drawn
 
 
-def test_table2_says_why_it_trains_longer_from_the_short_budget_cells(tmp_path):
+def test_the_earlier_grid_keeps_why_table2_trained_longer(tmp_path):
     short = str(tmp_path / "short")
-    running.run_cell(cells.table2_cell("ic", "2"), 10, 3, short, runner=fake_runner([], rate=0.1))
+    running.run_cell(
+        cells.table2_cell("ic", "2"), short, ticks=10, seeds=3, runner=fake_runner([], rate=0.1)
+    )
     text = report.render_results({}, short_budget=records.load_results(short))
-    table2 = text[text.index("## Table II") : text.index("## Claims")]
-    assert "At 10 ticks, table2-td3-ic-2-n8-fail reached 10 [0, 20] (seeds 10, 10, 10%" in table2
-    assert "scripted controller with 8 robots and the same failures: obstacles 2: 88%" in table2
+    earlier = text[text.index("## The earlier grid") :]
+    assert "At 10 ticks, table2-td3-ic-2-n8-fail reached 10 [0, 20] (seeds 10, 10, 10%" in earlier
+    assert "## The earlier grid" not in report.render_results({})
 
 
 def test_claims_compare_every_pair_of_the_papers_order_in_table2(tmp_path):
     root = str(tmp_path)
     for method, rate in (("ic", 0.1), ("gk", 0.5), ("gsp", 0.55)):
-        running.run_cell(cells.table2_cell(method, "2"), 10, 3, root, runner=fake_runner([], rate))
+        running.run_cell(
+            cells.table2_cell(method, "2"), root, ticks=10, seeds=3, runner=fake_runner([], rate)
+        )
     text = report.render_results(records.load_results(root))
-    claims = "8 robots with failures, obstacles 2: "
-    assert claims + "GK beats IC (50 [40, 60] vs 10 [0, 20])" in text
-    assert claims + "GSP beats IC" in text and claims + "GSP is not separable from GK" in text
+    assert (
+        "| GSP matches or beats GK | TD3, 8 robots with failures, obstacles 2: GSP vs GK |" in text
+    )
+    assert (
+        "- TD3, 8 robots with failures, obstacles 2: GK beats IC (50 [40, 60] vs 10 [0, 20])"
+        in text
+    )
+    assert "Baseline, the scripted controller, 8 robots, same failures: obstacles 2: 88%" in text
+
+
+def test_a_pair_not_separable_says_what_more_seeds_would_separate():
+    def record(per_seed):
+        return {"per_seed": {str(i): v for i, v in enumerate(per_seed)}}
+
+    a, b = record([0.80, 0.90, 0.70, 0.85, 0.75]), record([0.78, 0.88, 0.68, 0.83, 0.73])
+    s = claims.separation(a, b)
+    # sd 0.079 each: 5 seeds separate 2.776 * 0.158 / sqrt(5) = 19.6 points, not the 2 observed
+    assert s["relation"] == "is not separable from" and abs(s["difference"] - 2.0) < 1e-9
+    assert abs(s["smallest_separable"] - 19.6) < 0.1
+    # the seeds needed: the first n with t(n - 1) * 0.158 / sqrt(n) below 0.02 (about 250: more
+    # than the count goes to)
+    assert s["seeds_needed"] is None
+    wide = claims.separation(record([0.9, 0.92, 0.88]), record([0.5, 0.52, 0.48]))
+    assert wide["relation"] == "beats" and wide["seeds"] == 3
+    # against a fixed number (the scripted controller) only one side has a spread
+    s = claims.separation(a, 0.70)
+    assert s["relation"] == "beats" and s["difference"] > 9.9
+    # t(11) 0.158 / sqrt(12) = 0.1004 does not separate 0.10; t(12) 0.158 / sqrt(13) = 0.0955 does
+    assert claims.seeds_to_separate(0.10, 0.158) == 13
+    assert claims.separation(a, b, "_1000") is None  # not evaluated there
 
 
 def test_curve_summary_separates_a_rising_cell_from_a_swinging_one():
@@ -189,38 +245,45 @@ def test_curve_summary_separates_a_rising_cell_from_a_swinging_one():
     assert report._curve_lines({}) == []
 
 
-def test_superseded_cells_stand_beside_their_redone_numbers(tmp_path):
-    old, new = str(tmp_path / "old"), str(tmp_path / "new")
+def test_every_table_cell_shows_its_history(tmp_path):
+    old, earlier, new = (str(tmp_path / d) for d in ("old", "earlier", "new"))
     c = {x["name"]: x for x in cells.grid()}["table1-td3-ic-2-n4"]
-    running.run_cell(c, 10, 3, old, runner=fake_runner([], rate=0.5))
+    running.run_cell(c, old, ticks=10, seeds=3, runner=fake_runner([], rate=0.5))
     json.dump({"probe_impact": {}}, open(os.path.join(old, "paper_analysis.json"), "w"))
     superseded = records.load_results(old)  # the analysis summary beside the cells is no cell
     assert list(superseded) == ["table1-td3-ic-2-n4"]
     text = report.render_results({}, superseded=superseded)
-    assert "| table1-td3-ic-2-n4 | 50 [40, 60] | not run |" in text
-    running.run_cell(c, 10, 3, new, runner=fake_runner([], rate=0.9))
-    text = report.render_results(records.load_results(new), superseded=superseded)
-    assert "| table1-td3-ic-2-n4 | 50 [40, 60] | 90 [80, 100] |" in text
-    assert "Superseded" not in report.render_results({})
+    assert "| table1-td3-ic-2-n4 | 50 [40, 60] | not run | not run |" in text
+    running.run_cell(c, earlier, ticks=10, seeds=3, runner=fake_runner([], rate=0.7))
+    running.run_cell(c, new, ticks=10, seeds=3, runner=fake_runner([], rate=0.9))
+    text = report.render_results(
+        records.load_results(new), superseded=superseded, earlier=records.load_results(earlier)
+    )
+    assert "| table1-td3-ic-2-n4 | 50 [40, 60] | 70 [60, 80] | 90 [80, 100] |" in text
+    assert "over the grid's history" not in report.render_results({})
 
 
 def test_td3_ablation_stands_between_td3_and_ddpg(tmp_path):
     root = str(tmp_path)
     by_name = {c["name"]: c for c in cells.grid()}
-    ablations = [c for c in cells.grid() if c["part"] == "ablation"]
+    ablations = [c for c in cells.earlier_grid() if c["part"] == "ablation"]
     assert [c["extra"] for c in ablations] == list(cells.TD3_ABLATIONS.values())
-    running.run_cell(by_name["table1-td3-ic-4-n4"], 10, 3, root, runner=fake_runner([], rate=0.3))
-    running.run_cell(by_name["table1-ddpg-ic-4-n4"], 10, 3, root, runner=fake_runner([], rate=0.8))
+    running.run_cell(
+        by_name["table1-td3-ic-4-n4"], root, ticks=10, seeds=3, runner=fake_runner([], rate=0.3)
+    )
+    running.run_cell(
+        by_name["table1-ddpg-ic-4-n4"], root, ticks=10, seeds=3, runner=fake_runner([], rate=0.8)
+    )
     drawn = tmp_path / "figures"
     figures.make_record_figures(records.load_results(root), str(drawn))
     assert "curves_ablation.png" not in os.listdir(drawn)  # drawn once an ablation is run
-    running.run_cell(ablations[0], 10, 3, root, runner=fake_runner([], rate=0.8))
+    running.run_cell(ablations[0], root, ticks=10, seeds=3, runner=fake_runner([], rate=0.8))
     figures.make_record_figures(records.load_results(root), str(drawn))
     assert "curves_ablation.png" in os.listdir(drawn)
     calls = []
-    running.run_cell(ablations[1], 10, 3, root, runner=fake_runner(calls, rate=0.35))
+    running.run_cell(ablations[1], root, ticks=10, seeds=3, runner=fake_runner(calls, rate=0.35))
     assert "td3.twin_critics=False" in calls[0]
-    text = report.render_results(records.load_results(root))
+    text = report.render_results({}, earlier=records.load_results(root))
     assert "| TD3 (twin critics, policy delay 2, target smoothing) | 30 [20, 40] |" in text
     assert "| DDPG (none of the three) | 80 [70, 90] |" in text
     assert "| TD3, no target smoothing | not run |" in text

@@ -33,7 +33,7 @@ def tiny_runner(argv):
 def finished_gsp_cell(tmp_path_factory):
     root = str(tmp_path_factory.mktemp("paper"))
     c = {cell["name"]: cell for cell in cells.grid()}[analyses.GSP_2]
-    record = running.run_cell(c, 60, 2, root, runner=tiny_runner)
+    record = running.run_cell(c, root, ticks=60, seeds=2, runner=tiny_runner)
     return root, record
 
 

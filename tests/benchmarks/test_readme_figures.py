@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from benchmarks import readme_figures
-from benchmarks.paper import cells, records, report
+from benchmarks.paper import cells, report
 
 REPO = Path(__file__).resolve().parents[2]
 # "93, 99 and 87%", "47-71%", "45 against 6%", "76 / 66 / 57%": every number of a percentage.
@@ -29,15 +29,7 @@ def in_repository(monkeypatch):
 
 
 def generated():
-    return readme_figures.readme_blocks(
-        records.load_results(records.ROOT),
-        records.load_results(records.SUPERSEDED),
-        readme_figures.load_run(readme_figures.DEFAULT_RUN),
-        readme_figures.load_run(readme_figures.SCRIPTED_NO_OBSTACLES),
-        readme_figures.load_gsp_forms(),
-        readme_figures.load_levers(),
-        readme_figures.load_strong(),
-    )
+    return readme_figures.current_blocks()
 
 
 def percentages(text):
@@ -182,7 +174,7 @@ def test_a_report_on_a_scratch_root_leaves_the_readmes_alone(tmp_path, monkeypat
         readme_figures, "write_readmes", lambda: pytest.fail("a scratch root rewrote the READMEs")
     )
     monkeypatch.setattr(
-        "benchmarks.paper.report.make_record_figures", lambda results, directory: None
+        "benchmarks.paper.report.make_record_figures", lambda results, directory, earlier: None
     )
     report.write_report(str(tmp_path))
     assert os.path.isfile(tmp_path / "RESULTS.md")
