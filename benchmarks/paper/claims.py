@@ -232,13 +232,14 @@ def _summary_lines(results, rows, analysis):
             f"- Pooled: GSP's mean is above IC's in {wins} of {len(differences)} pairs, by "
             f"{np.mean(differences):+.0f} points on average (the paper: above in all 12)."
         )
+    source = analysis.get("source", "the earlier grid's TD3 cells")
     for name, by_size in analysis.get("transfer", {}).items():
         others = ", ".join(
             f"{n}: {100 * t['success_rate']:.0f}%" for n, t in by_size.items() if n != "4"
         )
         if "4" in by_size:
             lines.append(
-                f"- Other swarm sizes: the 4-robot {name} policy (2 cylinders, "
+                f"- Other swarm sizes ({source}): the 4-robot {name} policy (2 cylinders, "
                 f"{100 * by_size['4']['success_rate']:.0f}% with 4 robots) runs with {others}."
             )
     ordered = (("gk", "ic"),)  # the paper's order with global information: GK above IC

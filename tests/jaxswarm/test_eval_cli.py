@@ -65,3 +65,21 @@ def test_the_exploring_policy_acts_with_its_noise(run_folder):
     assert all(np.all(jnp.abs(d) <= trainer.config.env.max_wheel_delta) for d in draws)
     assert eval_cli.main([run_folder, "--episodes", "2", "--stochastic"]) == 0
     assert _report(run_folder, "eval-obstacles2-robots4-test2-stochastic.json")["stochastic"]
+
+
+def test_validation_scores_seeds_overlap_and_epsilon_greedy_acting(run_folder, monkeypatch):
+    from benchmarks import validate
+    from jaxswarm import evaluation
+
+    # Two seeds, four layouts: some seed solves 3, both solve 1.
+    assert validate.overlap([[1, 1, 0, 0], [1, 0, 1, 0]]) == (0.75, 0.25)
+    small = evaluation.LayoutSet("validation", 20261216, 0x7A11, 3)
+    monkeypatch.setattr(evaluation, "VALIDATION", small)
+    assert validate.main([run_folder, "--epsilons", "0.5,1"]) == 0
+    record = _report(run_folder, "validation.json")
+    assert record["episodes"] == 3 and sorted(record["per_seed"]) == ["0", "1"]
+    assert sorted(record["per_seed_epsilon"]) == ["0.5", "1.0"]
+    assert record["solved_by_every_seed"] <= record["success_rate"] <= record["solved_by_some_seed"]
+    with pytest.raises(SystemExit) as exit_info:  # out of (0, 1]: argparse's usage error
+        validate.main([run_folder, "--epsilons", "0"])
+    assert exit_info.value.code == 2
