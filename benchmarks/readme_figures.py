@@ -25,6 +25,7 @@ from benchmarks.paper.cells import (
 )
 from benchmarks.paper.claims import relation
 from benchmarks.paper.records import EARLIER, ROOT, SUPERSEDED, load_results, scripted_rates
+from benchmarks.paper.running import from_scratch_command
 from jaxswarm.files import write_text_atomically
 
 README_MD = "README.md"
@@ -618,12 +619,13 @@ def _strong_block(strong):
             + f"{_pct1(r.get('scripted_success_rate_1000'))} | {'yes' if above else 'no'} | "
             + f"{min(gaps):.0f} | {r['train_wall_s'] / 60:.1f} |"
         )
-        commands.append(f"- {name}: `{r['command']}`")
+        commands.append(f"- {name}: `{from_scratch_command(r)}`")
     return (
         "\n".join(lines)
         + f"\n\nFrom `{STRONG}/<cell>.json`, the paper grid's Table I cells, written by "
-        "`python -m benchmarks.strong` (the same as `python -m benchmarks.paper table1`); each "
-        "cell's command:\n\n" + "\n".join(commands)
+        "`python -m benchmarks.strong` (the same as `python -m benchmarks.paper table1`; a cell "
+        "first trained under `benchmarks/results/strong/` says so in `moved_from`); each cell's "
+        "command:\n\n" + "\n".join(commands)
     )
 
 
