@@ -556,8 +556,8 @@ def _levers_block(levers):
         return "No lever has been measured yet."
     lines = [
         "| run | lever | validation, per seed | validation | last iterate | scripted "
-        "| test 100 | test 1000 | training (s) |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| solved by some / every seed | test 100 | test 1000 | training (s) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     commands = []
     for name, run in levers.items():
@@ -568,10 +568,21 @@ def _levers_block(levers):
             + (" / ".join(f"{100 * v:.1f}" for v in valid.get("per_seed", {}).values()) or "-")
             + f" | {_pct1(valid.get('success_rate'))} | {_pct1(last)} | "
             + f"{_pct1(valid.get('scripted_success_rate'))} | "
-            + f"{_pct(result['success_rate'])}% | {_pct1(result.get('success_rate_1000'))} | "
+            + (
+                f"{_pct1(valid['solved_by_some_seed'])} / {_pct1(valid['solved_by_every_seed'])}"
+                if "solved_by_some_seed" in valid
+                else "-"
+            )
+            + f" | {_pct(result['success_rate'])}% | {_pct1(result.get('success_rate_1000'))} | "
             + f"{result['train_wall_s']:.0f} |"
         )
         commands.append(f"- `{name}`: `{about.get('command', '')}`")
+        for epsilon, per_seed in valid.get("per_seed_epsilon", {}).items():
+            commands.append(
+                f"  - acting epsilon-greedy at {epsilon} on the validation layouts: "
+                + " / ".join(f"{100 * v:.1f}" for v in per_seed.values())
+                + "%"
+            )
     return (
         "\n".join(lines)
         + f"\n\nEach run's files are in `{LEVERS}/<run>/`; the commands, each followed by "

@@ -69,6 +69,9 @@ BLOCK_FIELDS = {
         # validation.json's fields
         "scripted_success_rate",
         "success_rate_last_iterate",
+        "solved_by_some_seed",
+        "solved_by_every_seed",
+        "per_seed_epsilon",
     ),  # fmt: skip
     "strong": SUMMARY
     + ("per_seed", "success_rate_1000", "per_seed_1000", "scripted_success_rate_1000", "paper"),
