@@ -57,6 +57,7 @@ BLOCK_FIELDS = {
     "why-dqn": SUMMARY + ("per_seed", "curve"),
     "grid-cost": (),
     "grid-summary": SUMMARY,
+    "grid-claims": SUMMARY,
     "scripted": SUMMARY,
     "three-seeds": ("per_seed", "curve"),
     "gsp-forms": ("success_rate", "success_per_seed"),
