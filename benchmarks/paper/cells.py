@@ -47,22 +47,25 @@ METHODS = ("ic", "gk", "gsp")
 # The grid trains the CLI's default preset (issue 12's) with 5 seeds a cell.
 GRID_PRESET = "strong"
 GRID_SEEDS = 5
-# Training ticks per algorithm: the strong preset's own budget for DQN and DDQN, and fewer for
-# DDPG and TD3, whose update costs about 4 DQN ones at these sizes, so that the whole grid fits
-# its 12 hours of the 2-core machine (estimate_seconds).
-GRID_TICKS = {"dqn": 60_000, "ddqn": 60_000, "ddpg": 30_000, "td3": 30_000}
+# Training ticks per algorithm: the strong preset's own budget for DQN and DDQN, and a third of
+# it for DDPG and TD3, whose update costs about three DQN ticks, so that the whole grid fits its
+# 12 hours of the 2-core machine (estimate_seconds). At 30 000 ticks TD3-IC and DDPG-IC reached
+# 92.9 and 94.4% on the validation layouts on 2 cylinders (benchmarks/README.md, lever table);
+# the grid's cells at 20 000 show what the shorter budget costs.
+GRID_TICKS = {"dqn": 60_000, "ddqn": 60_000, "ddpg": 20_000, "td3": 20_000}
 # The paper's own setting (`--preset paper`, one environment) at the budget its epsilon schedule
 # implies: 1e-6 per step from 1 to 0.01 is about a million learning iterations.
 PAPER_BUDGET_TICKS = 1_000_000
 # Seconds per training tick of one seed on the 2-core machine, by preset, algorithm and method,
 # compile and evaluations included: the strong preset's from its 5-seed cells (DQN-IC 526-706 s,
-# DQN-GSP 701-932 s for 5 x 60k ticks, measured with other work beside them), the paper
-# preset's from benchmarks.train_throughput (one environment: DQN-IC 2,457 ticks/s, DQN-GSP 172).
+# DQN-GSP 701-932 s for 5 x 60k ticks) and its 3-seed TD3-IC lever run (685 s for 3 x 30k),
+# measured with other work beside them; the paper preset's from benchmarks.train_throughput (one
+# environment: DQN-IC 2,457 ticks/s, DQN-GSP 172).
 SECONDS_PER_TICK = {
     ("strong", "dqn", "ic"): 0.0022,
     ("strong", "dqn", "gsp"): 0.0028,
-    ("strong", "ddpg", "ic"): 0.0080,
-    ("strong", "ddpg", "gsp"): 0.0090,
+    ("strong", "ddpg", "ic"): 0.0067,
+    ("strong", "ddpg", "gsp"): 0.0077,
     ("fast", "dqn", "ic"): 0.0020,
     ("fast", "dqn", "gsp"): 0.0025,
     ("fast", "ddpg", "ic"): 0.0070,
@@ -75,6 +78,9 @@ SECONDS_PER_TICK = {
 # Table II's cells (8 robots, failures) and their control (8 robots, none) train this many
 # times their algorithm's grid ticks.
 TABLE2_BUDGET = 1
+# The control runs on 2 cylinders, where the earlier grid saw failures cost the most; on 4
+# cylinders too would take the grid past its 12 hours.
+CONTROL_OBSTACLES = ("2",)
 
 
 def cell(
@@ -126,10 +132,12 @@ def grid():
             for method in ("ic", "gsp"):
                 cells.append(cell("table1", algo, method, obstacles))
         cells.append(cell("gk", "td3", "gk", obstacles))
-    for failures in (True, False):
-        for obstacles in ("2", "4"):
-            for method in METHODS:
-                cells.append(table2_cell(method, obstacles, failures))
+    for obstacles in ("2", "4"):
+        for method in METHODS:
+            cells.append(table2_cell(method, obstacles))
+    for obstacles in CONTROL_OBSTACLES:
+        for method in METHODS:
+            cells.append(table2_cell(method, obstacles, failures=False))
     return cells + paper_budget_cells()
 
 

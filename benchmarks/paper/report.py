@@ -8,6 +8,7 @@ import numpy as np
 
 from benchmarks.paper.cells import (
     ALGOS,
+    CONTROL_OBSTACLES,
     EARLIER_PARTS,
     GRID_PRESET,
     GRID_SEEDS,
@@ -490,7 +491,9 @@ def render_results(
         "apart from what the failures cost:",
         "",
     ]
-    control = [(o, [table2_cell(m, o, False) for m in METHODS], [None] * 3) for o in ("2", "4")]
+    control = [
+        (o, [table2_cell(m, o, False) for m in METHODS], [None] * 3) for o in CONTROL_OBSTACLES
+    ]
     lines += _table(results, ["obstacles"] + methods, control)
     whole = {k: v for k, v in results.items() if v["robots"] == 8 and not v["failures"]}
     lines += ["", _scripted_line(whole, 8, "the scripted controller, 8 robots, no failures")]

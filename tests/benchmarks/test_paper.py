@@ -43,7 +43,7 @@ def test_grid_covers_the_papers_tables():
     assert all(c["robots"] == 8 and c["failures"] for c in cells.grid() if c["part"] == "table2")
     # Table II's control: the same 8 robots without failures.
     control = [c for c in cells.grid() if c["part"] == "control"]
-    assert len(control) == 6 and all(c["robots"] == 8 and not c["failures"] for c in control)
+    assert len(control) == 3 and all(c["robots"] == 8 and not c["failures"] for c in control)
     # Every table cell trains the strong preset with 5 seeds; the paper-budget cells the paper's.
     tables = [c for c in cells.grid() if c["part"] != "paper_budget"]
     assert all(c["preset"] == "strong" and c["seeds"] == 5 for c in tables)
