@@ -257,7 +257,7 @@ def run_training(args, out):
     import jax
     import numpy as np
 
-    from jaxswarm import checkpoint, evaluation, plots
+    from jaxswarm import checkpoint, devices, evaluation, plots
     from jaxswarm.baseline import evaluate_scripted
     from jaxswarm.config import TrainConfig
     from jaxswarm.train import evaluate_carry, make_train
@@ -298,12 +298,14 @@ def run_training(args, out):
 
     test_keys = evaluation.test_keys(args.eval_episodes)
     evaluate = jax.jit(lambda c: evaluate_carry(trainer, c, test_keys))
-    carries = [init(jax.random.key(seed)) for seed in seeds]
+    # One device per seed, round robin (jaxswarm.devices): bit-identical on any device count.
+    placement = devices.seed_devices(len(seeds))
+    carries = devices.place([init(jax.random.key(seed)) for seed in seeds], placement)
     ckpt_dir = os.path.join(out, "checkpoints")
     metrics_path = os.path.join(out, "metrics.jsonl")
     if args.resume:
         try:
-            carries = checkpoint.restore(ckpt_dir, carries)
+            carries = devices.place(checkpoint.restore(ckpt_dir, carries), placement)
         except FileNotFoundError:  # killed before its first checkpoint: nothing to lose
             print(f"--resume: no checkpoint in {ckpt_dir} yet; training from tick 0", flush=True)
         except ValueError as error:
@@ -403,6 +405,7 @@ def run_training(args, out):
         "method": config.method,
         "obstacles": config.obstacles,
         "ticks": done,
+        "num_devices": devices.devices_used(carries),
         **large,
     }
     files.write_json_atomically(os.path.join(out, "eval.json"), report)
