@@ -1,0 +1,28 @@
+"""benchmarks/gpu.sh, at its small sizes on the CPU: every part runs and writes its JSON."""
+
+import json
+import os
+import subprocess
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+@pytest.mark.slow
+def test_the_gpu_script_writes_every_json_at_small_sizes(tmp_path):
+    env = dict(os.environ, SIZES="small", OUT=str(tmp_path))
+    subprocess.run(["bash", str(REPO / "benchmarks" / "gpu.sh")], env=env, check=True)
+    env_rows = [json.loads(line) for line in open(tmp_path / "env_throughput.jsonl")]
+    assert [r["batch"] for r in env_rows] == [1, 64]
+    assert all(r["env_steps_per_s"] > 0 for r in env_rows)
+    train_rows = [json.loads(line) for line in open(tmp_path / "train_throughput.jsonl")]
+    assert {(r["method"], r["seeds"]) for r in train_rows} == {
+        ("ic", 1),
+        ("ic", 2),
+        ("gsp", 1),
+        ("gsp", 2),
+    }
+    timed = json.load(open(tmp_path / "default_run_time.json"))
+    assert timed["wall_s"] > 0 and timed["ticks"] == 100 and "device" in timed
