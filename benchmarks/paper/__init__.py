@@ -1,12 +1,13 @@
 """The paper's experiments as a resumable grid, and docs/RESULTS.md generated from its results.
 
     python -m benchmarks.paper --list                  # the cells and the estimated cost
-    python -m benchmarks.paper [PART ...]              # run parts: table1 gk table2 beyond
+    python -m benchmarks.paper [PART ...]              # table1 gk table2 control paper_budget
     python -m benchmarks.paper --report                # regenerate docs/RESULTS.md only
                                                        # (and the READMEs' generated blocks)
 
-Each cell trains `--seeds` seeds (`python -m jaxswarm.run --seeds`) with the fast preset, evaluates
-every seed on the same 100 test layouts, and writes benchmarks/results/paper/<cell>.json
+Each cell trains its seeds (5; `python -m jaxswarm.run --seeds`) with its preset (the strong one,
+the paper's for the paper-budget cells), evaluates every seed on the same 100 test layouts and
+the 1000-layout set, and writes benchmarks/results/paper/<cell>.json
 (config, seeds, per-seed success, interval, training time, versions) atomically: a cell whose JSON
 exists is skipped; a cell interrupted half-way resumes from its run folder's last checkpoint.
 

@@ -78,9 +78,17 @@ def main(argv=None):
                 print(f"{c['name']}: {fmt(record)}", flush=True)
                 write_report(args.root)
     if args.figures:
-        from benchmarks.paper.analyses import make_figures  # JAX: imported only when asked for
+        from benchmarks.paper.analyses import make_figures
 
-        make_figures(load_results(args.root), args.root)
+        if args.root == ROOT:
+            make_figures(load_results(args.root), args.root)
+        else:  # a scratch grid's figures and analyses stay inside it
+            make_figures(
+                load_results(args.root),
+                args.root,
+                os.path.join(args.root, "figures"),
+                os.path.join(args.root, "paper_analysis.json"),
+            )
     if args.report or args.figures or not args.list:
         write_report(args.root)
 

@@ -9,7 +9,6 @@ benchmarks/results/paper_analysis.json, which the report reads. Cells that have 
 skipped, so this can be rerun as the grid fills.
 """
 
-import json
 import os
 
 import jax
@@ -168,13 +167,10 @@ def _run_folder(root, name):
 def make_figures(
     results, root, figures=draw.FIGURES_DIR, analysis_path=ANALYSIS, sizes=TRANSFER_SIZES
 ):
-    """Writes every figure and analysis whose cells are finished; returns the analysis dict."""
+    """Writes every figure and analysis whose cells are finished; returns the analysis dict.
+    The analysis file is written afresh: what it held before came from other checkpoints."""
     draw.make_record_figures(results, figures)
-    try:
-        with open(analysis_path) as f:
-            report = json.load(f)
-    except (OSError, ValueError):
-        report = {}
+    report = {}
 
     folder = _run_folder(root, GSP_2)
     if folder:

@@ -193,7 +193,7 @@ def table2_cell(method, obstacles, failures=True):
 
 def cell_ticks(c, ticks=None):
     """The training ticks of cell c: its own, or `ticks` times its budget when given (a
-    scratch grid's override); records from before cells held their ticks use the override."""
+    scratch grid's override)."""
     if ticks is None:
         return c["ticks"]
     return ticks * c.get("budget", 1)

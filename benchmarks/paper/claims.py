@@ -15,7 +15,7 @@ as "equal" (a small difference that many seeds would need) or as "too few seeds"
 import numpy as np
 
 from benchmarks.paper.cells import ALGOS, OBSTACLE_SETS, cell, gk_comparison_cell, table2_cell
-from benchmarks.paper.records import fmt
+from benchmarks.paper.records import ANALYSIS_SOURCE, fmt
 from jaxswarm.evaluation import t975
 
 # The seeds a grid cell trains (issue 13), at which the smallest separable difference is given.
@@ -52,7 +52,9 @@ def _spread(rates):
 
 def separable_difference(spread_sum, seeds):
     """The smallest |difference| that `seeds` seeds per cell separate at these spreads."""
-    return t975(seeds - 1) * spread_sum / np.sqrt(seeds) if seeds > 1 else float("inf")
+    if seeds < 2:
+        return 0.0 if spread_sum == 0 else float("inf")
+    return t975(seeds - 1) * spread_sum / np.sqrt(seeds)
 
 
 def seeds_to_separate(difference, spread_sum):
@@ -78,14 +80,17 @@ def separation(a, b, layouts=""):
         rb = seed_rates(b, layouts)
         if rb is None:
             return None
-        mean_b, spread_b, seeds = rb.mean(), _spread(rb), min(ra.size, rb.size)
+        mean_b, spread_b = rb.mean(), _spread(rb)
+        # each cell's own interval half-width, as its stored ci95 has it
+        margin_b = separable_difference(spread_b, rb.size)
     elif b is None:
         return None
     else:
-        mean_b, spread_b, seeds = float(b), 0.0, ra.size
+        mean_b, spread_b, margin_b = float(b), 0.0, 0.0
+    seeds = ra.size
     difference = ra.mean() - mean_b
     spread_sum = _spread(ra) + spread_b
-    margin = separable_difference(spread_sum, seeds)
+    margin = separable_difference(_spread(ra), seeds) + margin_b
     if difference > margin:
         verdict = "beats"
     elif difference < -margin:
@@ -148,6 +153,8 @@ def _power(s):
     if s is None or s["relation"] != "is not separable from":
         return "-", "-"
     needed = s["seeds_needed"]
+    if needed is None and s["difference"] == 0:
+        return f"{s['smallest_separable']:.1f}", "no difference to separate"
     return (
         f"{s['smallest_separable']:.1f}",
         f"more than {MOST_SEEDS}" if needed is None else str(needed),
@@ -179,7 +186,8 @@ def claims_section(results, analysis=None):
         "Each claim of SPEC section 7, pair by pair: separable (the two 95% intervals over seeds",
         "do not overlap; against the scripted controller, the interval excludes its number) or",
         "not, with the difference of the means in points, on the 100 test layouts and on the",
-        "1000-layout set (no sampling noise to speak of: what remains is the seeds' own spread).",
+        "1000-layout set (a third of the 100 layouts' sampling noise: what remains is mostly the",
+        "seeds' own spread).",
         'Where the 1000-layout verdict is "not separable", the last two columns say what it',
         "would take, at that pair's observed seed-to-seed spread: the smallest difference that",
         f"{PLANNED_SEEDS} seeds per cell could separate, and how many seeds per cell would",
@@ -232,7 +240,7 @@ def _summary_lines(results, rows, analysis):
             f"- Pooled: GSP's mean is above IC's in {wins} of {len(differences)} pairs, by "
             f"{np.mean(differences):+.0f} points on average (the paper: above in all 12)."
         )
-    source = analysis.get("source", "the earlier grid's TD3 cells")
+    source = analysis.get("source", ANALYSIS_SOURCE)
     for name, by_size in analysis.get("transfer", {}).items():
         others = ", ".join(
             f"{n}: {100 * t['success_rate']:.0f}%" for n, t in by_size.items() if n != "4"

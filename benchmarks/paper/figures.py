@@ -30,8 +30,11 @@ FIGURE_CAPTIONS = (
     ("curves_table1_4.png", "Table I, 4 cylinders: test success during training"),
     ("curves_table1_gate.png", "Table I, gate: test success during training"),
     ("curves_table2.png", "Table II, TD3 with 8 robots and failures: test success during training"),
-    ("curves_reward.png", "TD3 on 2 cylinders, the paper's reward beside the push reward"),
-    ("curves_ablation.png", "TD3-IC, 4 cylinders, one of TD3's additions taken away; and DDPG"),
+    (
+        "curves_reward.png",
+        "Earlier grid: TD3 on 2 cylinders, the paper's reward beside the push one",
+    ),
+    ("curves_ablation.png", "Earlier grid: TD3-IC, 4 cylinders, one of TD3's additions taken away"),
     ("gsp_probe.png", "The GSP probe: sine sweeps into each robot's slot, alone and together"),
     ("trajectories_2.png", "TD3-GSP trajectories, 2 cylinders, heading strokes along them"),
     ("trajectories_gate.png", "TD3-GSP trajectories, gate"),
@@ -237,8 +240,11 @@ def make_record_figures(results, figures=FIGURES_DIR, earlier=None):
         )
     for name, (title, panels, min_lines) in curve_figures.items():
         panels = found(panels, min_lines)
+        path = os.path.join(figures, name)
         if panels:
-            save_curves_plot(os.path.join(figures, name), panels, title)
+            save_curves_plot(path, panels, title)
+        elif os.path.exists(path):  # drawn from cells no longer in the records: not current
+            os.remove(path)
 
     two = {
         f"{a.upper()}-{m.upper()}": results.get(cell("table1", a, m, "2")["name"])

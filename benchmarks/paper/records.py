@@ -12,6 +12,8 @@ from benchmarks.paper import cells
 ROOT = os.path.join("benchmarks", "results", "paper")
 # What benchmarks.paper.analyses found in the trained checkpoints (the report quotes it).
 ANALYSIS = os.path.join("benchmarks", "results", "paper_analysis.json")
+# Where the analyses in that file came from when it does not say (it predates the "source" key).
+ANALYSIS_SOURCE = "the earlier grid's TD3 cells (fast preset, 3 seeds)"
 # Cells trained before a fix that changed what they measure, kept for comparison (never redone).
 SUPERSEDED = os.path.join("benchmarks", "results", "paper_superseded")
 # The earlier grid: the fast preset, 36k ticks and 3 seeds a cell, superseded by the grid of

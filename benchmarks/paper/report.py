@@ -29,6 +29,7 @@ from benchmarks.paper.claims import claims_section, compare
 from benchmarks.paper.figures import existing_figures, make_record_figures
 from benchmarks.paper.records import (
     ANALYSIS,
+    ANALYSIS_SOURCE,
     EARLIER,
     EARLIER_WHY,
     ROOT,
@@ -111,7 +112,7 @@ def _scripted_line(results, robots=4, words="the scripted controller"):
 def _reward_section(results):
     lines = [
         "",
-        "## The paper's reward beside ours (TD3, 2 cylinders, everything else equal)",
+        "## Earlier grid: the paper's reward beside ours (TD3, 2 cylinders, all else equal)",
         "",
         "The grid trains with the `push` reward and a time penalty (docs/FIDELITY.md); these cells",
         "change only `env.reward` back to the paper's.",
@@ -129,7 +130,13 @@ def _reward_section(results):
 
 
 def _beyond_section(results):
-    lines = ["", "## Beyond the paper", "", "GSP trained as DDPG (the paper) or by regression:", ""]
+    lines = [
+        "",
+        "## Earlier grid: beyond the paper",
+        "",
+        "GSP trained as DDPG (the paper) or by regression:",
+        "",
+    ]
     ddpg = results.get(cell("table1", "td3", "gsp", "2")["name"])
     mse = results.get(cell("beyond", "td3", "gsp", "2", extra={"gsp.mode": "mse"})["name"])
     lines += [
@@ -141,10 +148,6 @@ def _beyond_section(results):
     if ddpg and mse:
         lines += ["", f"{compare(mse, ddpg, 'Regression', 'DDPG')}."]
     return lines + _ablation_lines(results)
-
-
-# Where the analyses in benchmarks/results/paper_analysis.json came from, when it does not say.
-ANALYSIS_SOURCE = "the earlier grid's TD3 cells (fast preset, 3 seeds)"
 
 
 def _policy_analysis_section(analysis):
@@ -302,7 +305,7 @@ def _curve_lines(results):
         return []
     return [
         "",
-        "## Budget or swing: what the learning curves say",
+        "## Earlier grid: budget or swing, what the learning curves say",
         "",
         "The curves are test success every 6 000 ticks, per seed. A large rise over the last third",
         "means the budget holds the cell back; a large gap between the final policy and the best",
@@ -469,7 +472,12 @@ def render_results(
             "",
             "Gate cells are tested at the 4 m opening; within the budget the curriculum (0.5 m",
             "narrower every 50 finished episodes from 9.7 m) reached "
-            f"{min(openings):.1f}-{max(openings):.1f} m when training stopped.",
+            + (
+                f"{min(openings):.1f} m"
+                if min(openings) == max(openings)
+                else f"{min(openings):.1f}-{max(openings):.1f} m"
+            )
+            + " when training stopped.",
         ]
     lines += ["", "## GK against IC and GSP, TD3, 4 robots", ""]
     methods = ["TD3-IC", "TD3-GK", "TD3-GSP"]
@@ -584,7 +592,7 @@ def write_report(root):
     """docs/RESULTS.md, and the learning curves in the figures folder beside it; for another
     root (a scratch grid), its own RESULTS.md and figures/ inside it, never the docs'."""
     try:
-        with open(ANALYSIS) as f:
+        with open(ANALYSIS if root == ROOT else os.path.join(root, "paper_analysis.json")) as f:
             analysis = json.load(f)
     except (OSError, ValueError):
         analysis = {}

@@ -142,7 +142,8 @@ def test_report_and_figures_never_train(tmp_path, monkeypatch):
     monkeypatch.setattr(report, "RESULTS_MD", str(tmp_path / "RESULTS.md"))
     analysed = []
     monkeypatch.setattr(
-        "benchmarks.paper.analyses.make_figures", lambda results, root: analysed.append(root)
+        "benchmarks.paper.analyses.make_figures",
+        lambda results, root, *paths: analysed.append(root),
     )
     cli.main(["--report", "--root", str(tmp_path)])
     cli.main(["--figures", "--root", str(tmp_path)])
