@@ -22,6 +22,11 @@ def training_wall_s(rows, last_session_s):
         if row["wall_s"] < previous:  # a resumed session began
             finished += previous
         previous = row["wall_s"]
+    # A row of the last session was written within it; a later last row belongs to an earlier
+    # session, and the last one added none (it resumed after training had ended: only the
+    # final evaluation was left).
+    if previous > last_session_s:
+        finished += previous
     return finished + last_session_s
 
 

@@ -132,6 +132,8 @@ def test_training_time_adds_up_over_resumed_sessions():
     rows = [{"wall_s": 10.0}, {"wall_s": 20.0}, {"wall_s": 5.0}, {"wall_s": 9.0}]
     assert running.training_wall_s(rows, 12.0) == 32.0  # 20 s, then a resumed session of 12 s
     assert running.training_wall_s(rows[:2], 21.0) == 21.0
+    # resumed after the last chunk: the last session only evaluated, and wrote no row
+    assert running.training_wall_s(rows[:2], 3.0) == 23.0
 
 
 def test_report_and_figures_never_train(tmp_path, monkeypatch):
