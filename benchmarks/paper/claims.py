@@ -250,21 +250,13 @@ def _summary_lines(results, rows, analysis):
                 f"- Other swarm sizes ({source}): the 4-robot {name} policy (2 cylinders, "
                 f"{100 * by_size['4']['success_rate']:.0f}% with 4 robots) runs with {others}."
             )
-    ordered = (("gk", "ic"),)  # the paper's order with global information: GK above IC
-    for obstacles in OBSTACLE_SETS:
-        three = {m: results.get(gk_comparison_cell(m, obstacles)["name"]) for m in ("ic", "gk")}
-        for a, b in ordered:
-            if three[a] and three[b]:
-                lines.append(
-                    f"- TD3, obstacles {obstacles}: "
-                    f"{compare(three[a], three[b], a.upper(), b.upper())}."
-                )
-    for obstacles in ("2", "4"):
-        table2 = {m: results.get(table2_cell(m, obstacles)["name"]) for m in ("ic", "gk")}
-        for a, b in ordered:
-            if table2[a] and table2[b]:
-                lines.append(
-                    f"- TD3, 8 robots with failures, obstacles {obstacles}: "
-                    f"{compare(table2[a], table2[b], a.upper(), b.upper())}."
-                )
+    # The paper's order with global information: GK above IC, with 4 robots and in Table II.
+    gk_pairs = [(f"TD3, obstacles {o}", gk_comparison_cell, o) for o in OBSTACLE_SETS]
+    gk_pairs += [
+        (f"TD3, 8 robots with failures, obstacles {o}", table2_cell, o) for o in ("2", "4")
+    ]
+    for label, cell_of, obstacles in gk_pairs:
+        gk, ic = (results.get(cell_of(m, obstacles)["name"]) for m in ("gk", "ic"))
+        if gk and ic:
+            lines.append(f"- {label}: {compare(gk, ic, 'GK', 'IC')}.")
     return lines
