@@ -45,6 +45,14 @@ def save_learning_curve(path, rows, title=None):
     ticks = [r["tick"] for r in rows]
     if rows and "train_success" in rows[0]:
         ax[0].plot(ticks, [r["train_success"] for r in rows], label="training episodes")
+    brax_evals = [r for r in rows if "episode_success" in r]
+    if brax_evals:  # brax's own evaluations (jaxswarm.brax_train), on fresh random layouts
+        ax[0].plot(
+            [r["tick"] for r in brax_evals],
+            [r["episode_success"] for r in brax_evals],
+            "s-",
+            label="greedy, brax's evaluation on fresh layouts",
+        )
     evals = [r for r in rows if "eval_success" in r]
     if evals:
         ax[0].plot(

@@ -6,6 +6,7 @@
     python -m jaxswarm.run --preset paper --steps 20000
     python -m jaxswarm.run --set td3.gamma=0.995 --set env.max_wheel_delta=0.5
     python -m jaxswarm.run --algo scripted       # the non-learning baseline only
+    python -m jaxswarm.run --algo brax-ppo       # brax's PPO, one centralised policy (CTCE)
     python -m jaxswarm.run --out runs/a --resume # carry on from the last checkpoint
 
 Writes into --out: config.json, metrics.jsonl (one line per chunk), eval.json, learning_curve.png,
@@ -62,8 +63,13 @@ def _first_nonfinite_tick(trainer, carries, ticks):
 def build_parser():
     parser = OneLineParser(prog="python -m jaxswarm.run", description=__doc__.splitlines()[0])
     # DQN by default: on this task it learns several times faster than TD3 (docs/RESULTS.md).
-    parser.add_argument("--algo", default="dqn", help="dqn (default), ddqn, ddpg, td3 or scripted")
-    parser.add_argument("--method", default="gsp", help="ic, gk or gsp")
+    parser.add_argument(
+        "--algo",
+        default="dqn",
+        help="dqn (default), ddqn, ddpg, td3, scripted, or brax-ppo / brax-sac (brax's trainers "
+        "on one centralised policy; see jaxswarm.brax_train)",
+    )
+    parser.add_argument("--method", default="gsp", help="ic, gk or gsp (not for brax-*)")
     parser.add_argument("--obstacles", default="2", help="0, 2, 4 or gate")
     parser.add_argument("--robots", type=int, default=4)
     parser.add_argument("--failures", action="store_true", help="the resilience study's failures")
@@ -210,6 +216,145 @@ def run_scripted(args, out):
     print(
         f"scripted controller: {rate:.0%} success on {args.eval_episodes} test layouts "
         f"(obstacles {config.obstacles}); wrote {out}"
+    )
+
+
+def brax_config_from_args(args):
+    """The BraxConfig of the command line: the preset's environment, then --set on top."""
+    from jaxswarm.brax_train import brax_config
+    from jaxswarm.config import PRESETS
+
+    if args.preset not in PRESETS:
+        raise UsageError(f"--preset {args.preset!r} is not one of {sorted(PRESETS)}")
+    if args.seeds < 1:
+        raise UsageError(f"--seeds {args.seeds} is out of range; allowed >= 1")
+    if args.eval_episodes < 1:
+        raise UsageError(f"--eval-episodes {args.eval_episodes} is out of range; allowed >= 1")
+    if args.eval_large < 0:
+        raise UsageError(f"--eval-large {args.eval_large} is out of range; allowed >= 0")
+    if args.method != "gsp":
+        raise UsageError(
+            f"--method {args.method!r} is for the A-CTDE learners; {args.algo} trains one "
+            "centralised policy (leave --method out)"
+        )
+    fields = {"algo": args.algo, "obstacles": args.obstacles, "num_robots": args.robots}
+    if args.steps is not None:
+        fields["total_ticks"] = args.steps
+    if args.envs is not None:
+        fields["num_envs"] = args.envs
+    if args.failures:
+        fields["env.failures"] = True
+    for item in args.set:
+        name, sep, value = item.partition("=")
+        if not sep:
+            raise UsageError(f"--set {item!r} must look like FIELD=VALUE")
+        fields[name.strip()] = value.strip()
+    try:
+        config = brax_config(PRESETS[args.preset]().env, **fields)
+        from jaxswarm.envs import CollectiveTransport
+
+        CollectiveTransport(config.num_robots, config.obstacles).check_params(config.env)
+    except (ValueError, TypeError) as error:
+        raise UsageError(str(error)) from None
+    return config
+
+
+def run_brax(args, out):
+    """brax's PPO or SAC, seed after seed, then the same greedy evaluation as every run."""
+    import jax
+    import numpy as np
+
+    from jaxswarm import brax_train, evaluation, plots
+    from jaxswarm.baseline import evaluate_scripted
+
+    if args.resume:
+        raise UsageError(f"--resume is not available for {args.algo}: brax's trainers keep no "
+                         "resumable state here; start the run again")  # fmt: skip
+    config = brax_config_from_args(args)
+    seeds = list(range(args.seed, args.seed + args.seeds))
+    files.write_json_atomically(
+        os.path.join(out, "config.json"),
+        {"config": config.to_dict(), "seeds": len(seeds), "first_seed": args.seed,
+         "preset": args.preset},
+    )  # fmt: skip
+    name = f"{args.algo.upper()} (CTCE)"
+    print(
+        f"training {name} on obstacles {config.obstacles}, {config.num_robots} robots, "
+        f"{config.num_envs} envs, {len(seeds)} seed(s), {config.total_ticks} ticks; writing {out}",
+        flush=True,
+    )
+    env = brax_train.make_env(config)
+    test_keys = evaluation.test_keys(args.eval_episodes)
+    large_keys = evaluation.layout_keys(evaluation.TEST_1000, args.eval_large or None)
+    metrics_path = os.path.join(out, "metrics.jsonl")
+    rows, per_seed, per_seed_1000, results = [], [], [], []
+    start = time.time()
+    total = config.total_ticks * len(seeds)
+    for index, seed in enumerate(seeds):
+        done_before = index * config.total_ticks
+
+        def progress_fn(step, metrics, seed=seed, done_before=done_before):
+            row = {"seed": seed, **brax_train.progress_row(step, metrics, config.num_envs, start)}
+            rows.append(row)
+            files.write_lines_atomically(metrics_path, rows)
+            if not args.no_progress:
+                line = f"seed {seed}"
+                if "episode_success" in row:
+                    line += (f": greedy on {config.num_eval_envs} fresh layouts "
+                             f"{row['episode_success']:.0%}")  # fmt: skip
+                _progress(min(done_before + row["tick"], total), 0, total, start, line)
+
+        if not args.no_progress:
+            sys.stderr.write(f"compiling brax's trainer for seed {seed}...\n")
+        make_policy, params, _ = brax_train.train(config, seed, progress_fn)
+        brax_train.save_policy(os.path.join(out, "policies", f"seed_{seed}"), params)
+        result = jax.device_get(brax_train.evaluate_policy(env, make_policy, params, test_keys))
+        per_seed.append(float(np.mean(result.success)))
+        results.append(result)
+        if args.eval_large:
+            large = brax_train.evaluate_policy(env, make_policy, params, large_keys)
+            per_seed_1000.append(float(np.mean(jax.device_get(large.success))))
+    train_wall_s = time.time() - start
+    if not args.no_progress:
+        sys.stderr.write("\n")
+
+    mean, low, high = evaluation.success_interval(per_seed)
+    scripted_rate, _ = evaluate_scripted(env.transport, config.env, args.eval_episodes)
+    report = {
+        "success_rate": mean,
+        "ci95": [low, high],
+        "episodes": args.eval_episodes,
+        "per_seed": dict(zip(map(str, seeds), per_seed, strict=True)),
+        "scripted_success_rate": scripted_rate,
+        "train_wall_s": train_wall_s,
+        "algo": config.algo,
+        "method": "ctce",
+        "obstacles": config.obstacles,
+        # brax rounds the budget up to whole training epochs: the ticks it took.
+        "ticks": max((r["tick"] for r in rows), default=0),
+        "num_devices": 1,
+    }
+    if args.eval_large:
+        mean_1000, low_1000, high_1000 = evaluation.success_interval(per_seed_1000)
+        report.update(
+            episodes_1000=args.eval_large,
+            success_rate_1000=mean_1000,
+            ci95_1000=[low_1000, high_1000],
+            per_seed_1000=dict(zip(map(str, seeds), per_seed_1000, strict=True)),
+            scripted_success_rate_1000=evaluate_scripted(
+                env.transport, config.env, keys=large_keys
+            )[0],
+        )
+    files.write_json_atomically(os.path.join(out, "eval.json"), report)
+    plots.save_learning_curve(os.path.join(out, "learning_curve.png"), rows, title=name)
+    layouts = jax.vmap(lambda k: env.transport.reset(k, config.env)[1].layout)(test_keys)
+    plots.save_trajectories(
+        os.path.join(out, "trajectories.png"), results[0], layouts, config.env,
+        title=f"{name}, seed {seeds[0]}",
+    )  # fmt: skip
+    print(
+        f"success on {args.eval_episodes} test layouts: {mean:.0%} (95% CI {low:.0%}-{high:.0%} "
+        f"over {len(seeds)} seed(s)); scripted controller {scripted_rate:.0%}; wrote {out}"
     )
 
 
@@ -504,6 +649,8 @@ def main(argv=None) -> int:
         _make_writable_folder(out)
         if args.algo == "scripted":
             run_scripted(args, out)
+        elif args.algo.startswith("brax-"):
+            run_brax(args, out)
         else:
             run_training(args, out)
     except UsageError as error:
