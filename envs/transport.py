@@ -328,8 +328,9 @@ class CollectiveTransport:
         )
         return obs, next_state, reward, terminated, truncated, info
 
-    def _move(self, state, action, params):
-        """Applies the wheel changes, moves the aggregate: -> (state, heading change, attached)."""
+    def _wheels(self, state, action, params):
+        """Applies the wheel changes: -> (attached (N,), wheels (N, 2) cm/s, forward speed (N,)
+        m/s, spin (N,) rad/s)."""
         attached = self.attached(state)
         action = jnp.where(jnp.isfinite(action), action, 0.0)
         action = jnp.clip(action, -params.max_wheel_delta, params.max_wheel_delta)
@@ -339,7 +340,11 @@ class CollectiveTransport:
         wheels = wheels * attached[:, None]
         forward = jnp.mean(wheels, axis=-1) / 100.0  # m/s
         spin = (wheels[:, 1] - wheels[:, 0]) / 100.0 / geo.WHEEL_BASE  # rad/s
+        return attached, wheels, forward, spin
 
+    def _move(self, state, action, params):
+        """Applies the wheel changes, moves the aggregate: -> (state, heading change, attached)."""
+        attached, wheels, forward, spin = self._wheels(state, action, params)
         offsets = dynamics.grip_offsets(state.payload_angle, self.ring_angle)
         twist = dynamics.payload_twist(
             offsets, state.robot_heading, forward, attached, params.slip_weight

@@ -3,6 +3,7 @@
     python -m jaxswarm.eval RUN_DIR                          # the 100 test layouts again
     python -m jaxswarm.eval RUN_DIR --obstacles 4 --robots 6 --failures
     python -m jaxswarm.eval RUN_DIR --layout-seed 7 --episodes 500 --stochastic
+    python -m jaxswarm.eval RUN_DIR --physics mjx            # the same layouts under MuJoCo MJX
 
 Every seed of the run plays the same layouts: the paper's test layouts (`--episodes` of them
 from the test seed), or `--episodes` layouts drawn from `--layout-seed`. `--stochastic` acts
@@ -18,6 +19,7 @@ from jaxswarm.files import write_json_atomically
 from jaxswarm.run import USAGE_ERROR, OneLineParser, UsageError
 
 OBSTACLES = ("0", "2", "4", "gate")
+PHYSICS = ("planar", "mjx")
 MAX_ROBOTS = 16
 
 
@@ -34,6 +36,9 @@ def build_parser() -> OneLineParser:
     parser.add_argument(
         "--stochastic", action="store_true", help="act with the training exploration noise"
     )
+    parser.add_argument(
+        "--physics", default="planar", help="planar (the training physics) or mjx (MuJoCo MJX)"
+    )
     return parser
 
 
@@ -49,17 +54,22 @@ def check_args(args):
         )
     if args.robots is not None and not 1 <= args.robots <= MAX_ROBOTS:
         raise UsageError(f"--robots {args.robots} is out of range; allowed 1..{MAX_ROBOTS}")
+    if args.physics not in PHYSICS:
+        raise UsageError(f"--physics {args.physics!r} is not allowed; choose one of {PHYSICS}")
     if not 1 <= args.episodes <= 100_000:
         raise UsageError(f"--episodes {args.episodes} is out of range; allowed 1..100000")
     if args.layout_seed is not None and not 0 <= args.layout_seed < 2**32:
         raise UsageError(f"--layout-seed {args.layout_seed} is out of range; allowed 0..2**32-1")
 
 
-def settings_name(obstacles, robots, failures, episodes, layout_seed, stochastic) -> str:
+def settings_name(
+    obstacles, robots, failures, episodes, layout_seed, stochastic, physics="planar"
+) -> str:
     layouts = f"test{episodes}" if layout_seed is None else f"seed{layout_seed}x{episodes}"
     parts = [f"obstacles{obstacles}", f"robots{robots}"]
     parts += ["failures"] if failures else []
     parts += [layouts] + (["stochastic"] if stochastic else [])
+    parts += [] if physics == "planar" else [physics]
     return "eval-" + "-".join(parts) + ".json"
 
 
@@ -101,7 +111,7 @@ def run(args) -> dict:
     from jaxswarm import evaluation
     from jaxswarm.analysis import load_run
     from jaxswarm.baseline import evaluate_scripted
-    from jaxswarm.envs import CollectiveTransport
+    from jaxswarm.envs import make_transport
 
     try:
         trainer, stacked, seeds = load_run(args.run)
@@ -110,9 +120,9 @@ def run(args) -> dict:
     config = trainer.config
     obstacles = config.obstacles if args.obstacles is None else args.obstacles
     robots = config.num_robots if args.robots is None else args.robots
-    env = CollectiveTransport(robots, obstacles)
     params = config.env.replace(failures=args.failures or config.env.failures)
     try:
+        env = make_transport(robots, obstacles, args.physics)
         params = env.check_params(params)
     except ValueError as error:
         raise UsageError(str(error)) from None
@@ -149,11 +159,13 @@ def run(args) -> dict:
         "failures": bool(params.failures),
         "layout_seed": evaluation.TEST_SEED if args.layout_seed is None else args.layout_seed,
         "stochastic": args.stochastic,
+        "physics": args.physics,
         "trained_on": {"obstacles": config.obstacles, "robots": config.num_robots},
     }
     name = settings_name(
-        obstacles, robots, params.failures, args.episodes, args.layout_seed, args.stochastic
-    )
+        obstacles, robots, params.failures, args.episodes, args.layout_seed, args.stochastic,
+        args.physics,
+    )  # fmt: skip
     path = os.path.join(args.run, name)
     try:
         write_json_atomically(path, report)
@@ -162,9 +174,10 @@ def run(args) -> dict:
     print(
         f"{config.algo.upper()}-{config.method.upper()} on obstacles {obstacles}, {robots} robots"
         f"{', failures' if params.failures else ''}"
-        f"{', exploring' if args.stochastic else ''}: {mean:.1%} success on {args.episodes} "
-        f"layouts (95% CI {low:.1%}-{high:.1%} over {len(seeds)} seed(s)); scripted "
-        f"{scripted:.1%}; wrote {path}"
+        f"{', exploring' if args.stochastic else ''}"
+        f"{', MJX physics' if args.physics == 'mjx' else ''}: {mean:.1%} success on "
+        f"{args.episodes} layouts (95% CI {low:.1%}-{high:.1%} over {len(seeds)} seed(s)); "
+        f"scripted {scripted:.1%}; wrote {path}"
     )
     return report
 

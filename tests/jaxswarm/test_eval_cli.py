@@ -83,3 +83,10 @@ def test_validation_scores_seeds_overlap_and_epsilon_greedy_acting(run_folder, m
     with pytest.raises(SystemExit) as exit_info:  # out of (0, 1]: argparse's usage error
         validate.main([run_folder, "--epsilons", "0"])
     assert exit_info.value.code == 2
+
+
+def test_a_policy_plays_the_same_layouts_under_mjx_physics(run_folder):
+    assert eval_cli.main([run_folder, "--physics", "mjx", "--episodes", "2"]) == 0
+    report = _report(run_folder, "eval-obstacles2-robots4-test2-mjx.json")
+    assert report["physics"] == "mjx" and set(report["per_seed"]) == {"0", "1"}
+    assert eval_cli.main([run_folder, "--physics", "bullet"]) == 2
