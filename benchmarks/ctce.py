@@ -45,8 +45,10 @@ def cell_argv(c, out):
 
 def run_cell(c, root=ROOT, runner=None):
     """Trains and evaluates one CTCE cell from scratch, then writes its JSON record."""
-    import brax
+    from jaxswarm.envs.brax_env import quietly
 
+    with quietly():
+        import brax
     if runner is None:
         from jaxswarm.run import main as runner
     out = os.path.join(root, c["name"])

@@ -1,6 +1,7 @@
 """Steady-state environment throughput: a scanned random-action rollout, compile time apart.
 
     python -m benchmarks.env_throughput [--batches 1 64 1024 4096] [--ticks 200] [--compare]
+    python -m benchmarks.env_throughput --physics mjx --batches 1 64 256   # MuJoCo MJX physics
 
 One JSON object per batch size (env_steps_per_s counts environment ticks, robot_steps_per_s
 robot ticks). With --compare (needs the [compare] extra) VMAS's "transport" scenario runs at the
@@ -14,7 +15,7 @@ import jax
 import jax.numpy as jnp
 
 from benchmarks.common import emit, environment_record
-from jaxswarm.envs import CollectiveTransport
+from jaxswarm.envs import PHYSICS, make_transport
 
 
 def make_rollout(env, params, num_envs, num_ticks):
@@ -112,8 +113,9 @@ def main(argv=None):
     parser.add_argument("--compare", action="store_true")
     parser.add_argument("--out", default=None, help="append JSON lines to this file")
     parser.add_argument("--profile", action="store_true", help="also time the step's parts")
+    parser.add_argument("--physics", default="planar", choices=PHYSICS)
     args = parser.parse_args(argv)
-    env = CollectiveTransport(args.robots, args.obstacles)
+    env = make_transport(args.robots, args.obstacles, args.physics)
     params = env.default_params
     base = environment_record()
     for num_envs in args.batches:
@@ -128,6 +130,7 @@ def main(argv=None):
             "num_robots": args.robots,
             "obstacles": args.obstacles,
             "sensors": True,
+            "physics": args.physics,
             "env_steps_per_s": rate,
             "robot_steps_per_s": rate * args.robots,
             "compile_s": compile_s,

@@ -32,6 +32,13 @@ def _device_put_replicated(tree, devices):
     )
 
 
+@contextlib.contextmanager
+def quietly():
+    """Imports inside it print nothing (mujoco.mjx prints a line when warp is missing)."""
+    with contextlib.redirect_stdout(io.StringIO()):
+        yield
+
+
 def import_brax():
     """brax's modules, imported without the line that mujoco.mjx prints when warp is missing.
 
@@ -43,7 +50,7 @@ def import_brax():
         jax.device_put_replicated  # noqa: B018
     except AttributeError:
         jax.device_put_replicated = _device_put_replicated
-    with contextlib.redirect_stdout(io.StringIO()):
+    with quietly():
         import brax.envs.base
         import brax.envs.wrappers.training
     return brax.envs.base, brax.envs.wrappers.training

@@ -22,7 +22,7 @@ import jax.numpy as jnp
 from jaxswarm import evaluation
 from jaxswarm.config import override, strong_config
 from jaxswarm.envs import EnvParams
-from jaxswarm.envs.brax_env import BraxTransport, wrap_for_training
+from jaxswarm.envs.brax_env import BraxTransport, quietly, wrap_for_training
 from jaxswarm.envs.transport import OBSTACLES
 
 BRAX_ALGOS = ("brax-ppo", "brax-sac")
@@ -119,8 +119,9 @@ def make_env(config: BraxConfig) -> BraxTransport:
 
 
 def _ppo(config, env, seed, progress_fn):
-    from brax.training.agents.ppo import networks as ppo_networks
-    from brax.training.agents.ppo import train as ppo
+    with quietly():
+        from brax.training.agents.ppo import networks as ppo_networks
+        from brax.training.agents.ppo import train as ppo
 
     s = config.ppo
     factory = functools.partial(
@@ -156,8 +157,9 @@ def _ppo(config, env, seed, progress_fn):
 
 
 def _sac(config, env, seed, progress_fn):
-    from brax.training.agents.sac import networks as sac_networks
-    from brax.training.agents.sac import train as sac
+    with quietly():
+        from brax.training.agents.sac import networks as sac_networks
+        from brax.training.agents.sac import train as sac
 
     s = config.sac
     factory = functools.partial(sac_networks.make_sac_networks, hidden_layer_sizes=s.hidden)

@@ -17,6 +17,9 @@ def test_the_gpu_script_writes_every_json_at_small_sizes(tmp_path):
     env_rows = [json.loads(line) for line in open(tmp_path / "env_throughput.jsonl")]
     assert [r["batch"] for r in env_rows] == [1, 64]
     assert all(r["env_steps_per_s"] > 0 for r in env_rows)
+    mjx_rows = [json.loads(line) for line in open(tmp_path / "env_throughput_mjx.jsonl")]
+    assert [(r["batch"], r["physics"]) for r in mjx_rows] == [(4, "mjx")]
+    assert mjx_rows[0]["env_steps_per_s"] > 0
     train_rows = [json.loads(line) for line in open(tmp_path / "train_throughput.jsonl")]
     assert {(r["method"], r["seeds"]) for r in train_rows} == {
         ("ic", 1),
