@@ -18,10 +18,10 @@ import os
 import shutil
 
 from benchmarks.common import environment_record
+from benchmarks.paper.beyond import CTCE_ROOT as ROOT
 from benchmarks.paper.cells import OBSTACLE_SETS
 from jaxswarm.files import write_json_atomically
 
-ROOT = os.path.join("benchmarks", "results", "ctce")
 SEEDS = 3
 TICKS = 20_000  # of 256 environments: 5.1M environment steps, brax's usual budget
 ENVS = 256
@@ -68,17 +68,6 @@ def run_cell(c, root=ROOT, runner=None):
     }
     write_json_atomically(os.path.join(root, c["name"] + ".json"), record)
     return record
-
-
-def load_ctce(root=ROOT):
-    """{cell name: record} of the finished CTCE cells."""
-    records = {}
-    for c in cells():
-        path = os.path.join(root, c["name"] + ".json")
-        if os.path.isfile(path):
-            with open(path) as f:
-                records[c["name"]] = json.load(f)
-    return records
 
 
 def main(argv=None):

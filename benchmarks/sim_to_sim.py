@@ -17,10 +17,10 @@ import json
 import os
 
 from benchmarks.common import environment_record
+from benchmarks.paper.beyond import SIM_TO_SIM_ROOT as ROOT
 from benchmarks.paper.records import ROOT as GRID_ROOT
 from jaxswarm.files import write_json_atomically
 
-ROOT = os.path.join("benchmarks", "results", "sim_to_sim")
 # One IC and one GSP cell per obstacle set, of those whose policies were at hand.
 CELLS = (
     "table1-ddpg-ic-2-n4",
@@ -67,16 +67,6 @@ def evaluate_cell(name, grid_root=GRID_ROOT, root=ROOT):
     }
     write_json_atomically(os.path.join(root, name + ".json"), record)
     return record
-
-
-def load_sim_to_sim(root=ROOT):
-    records = {}
-    for name in CELLS:
-        path = os.path.join(root, name + ".json")
-        if os.path.isfile(path):
-            with open(path) as f:
-                records[name] = json.load(f)
-    return records
 
 
 def main(argv=None):

@@ -6,6 +6,7 @@ import os
 
 import numpy as np
 
+from benchmarks.paper.beyond import beyond_section, load_ctce, load_sim_to_sim
 from benchmarks.paper.cells import (
     ALGOS,
     CONTROL_OBSTACLES,
@@ -435,10 +436,18 @@ def _short_budget_lines(short_budget):
 
 
 def render_results(
-    results, analysis=None, figures=(), superseded=None, short_budget=None, earlier=None
+    results,
+    analysis=None,
+    figures=(),
+    superseded=None,
+    short_budget=None,
+    earlier=None,
+    ctce=None,
+    sim_to_sim=None,
 ) -> str:
     """docs/RESULTS.md from the cell records (never typed by hand): the grid's `results`, then
-    the earlier grid's (`earlier`, the fast preset with 3 seeds) and older `superseded` cells."""
+    the earlier grid's (`earlier`, the fast preset with 3 seeds) and older `superseded` cells;
+    `ctce` and `sim_to_sim` are the records of the part beyond the paper (paper.beyond)."""
     earlier = earlier or {}
     lines = [
         "# Results: the paper's experiments, regenerated",
@@ -508,6 +517,7 @@ def render_results(
     lines += _paper_budget_section(results)
     lines += claims_section(results, analysis)
     lines += _policy_analysis_section(analysis or {})
+    lines += beyond_section(results, ctce or {}, sim_to_sim or {})
     lines += _differences_section(results)
     lines += _earlier_section(earlier, short_budget or {})
     lines += _superseded_section(results, earlier, superseded)
@@ -602,9 +612,18 @@ def write_report(root):
     superseded = load_results(SUPERSEDED) if root == ROOT else {}
     short_budget = load_results(SHORT_BUDGET) if root == ROOT else {}
     earlier = load_results(EARLIER) if root == ROOT else {}
+    ctce = load_ctce() if root == ROOT else {}
+    sim_to_sim = load_sim_to_sim() if root == ROOT else {}
     make_record_figures(results, figures_dir, earlier)
     text = render_results(
-        results, analysis, existing_figures(figures_dir), superseded, short_budget, earlier
+        results,
+        analysis,
+        existing_figures(figures_dir),
+        superseded,
+        short_budget,
+        earlier,
+        ctce,
+        sim_to_sim,
     )
     write_text_atomically(results_md, text)
     if root == ROOT:  # the READMEs quote the grid's own files, never a scratch root's

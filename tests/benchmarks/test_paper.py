@@ -296,3 +296,36 @@ def test_td3_ablation_stands_between_td3_and_ddpg(tmp_path):
         in text
     )
     assert "- TD3 loses to DDPG (30 [20, 40] vs 80 [70, 90])." in text
+
+
+def test_the_part_beyond_the_paper_quotes_its_records():
+    from benchmarks.paper.beyond import beyond_section, ctce_lines, sim_to_sim_lines
+
+    assert beyond_section({}, {}, {}) == []
+    ctce = {
+        "ctce-brax-ppo-4-n4": {
+            "obstacles": "4", "robots": 4, "per_seed": {"0": 0.81, "1": 0.7, "2": 0.9},
+            "success_rate": 0.8033, "ci95": [0.55, 1.0], "success_rate_1000": 0.795,
+            "ci95_1000": [0.6, 0.99], "scripted_success_rate": 0.76, "train_wall_s": 330.0,
+            "command": "python -m jaxswarm.run --algo brax-ppo --obstacles 4",
+        }
+    }  # fmt: skip
+    grid = {"table1-dqn-ic-4-n4": {"success_rate": 0.82, "ci95": [0.8, 0.84]}}
+    text = "\n".join(ctce_lines(ctce, grid))
+    assert "81 / 70 / 90%" in text and "80 [55, 100]" in text and "79.5 [60.0, 99.0]" in text
+    assert "82 [80, 84]" in text and "not run" in text  # DQN-GSP on 4 cylinders is missing
+    assert "| 76% | 5.5 |" in text and "--algo brax-ppo --obstacles 4" in text
+    s2s = {
+        "table1-ddqn-ic-4-n4": {
+            "algo": "ddqn", "method": "ic", "obstacles": "4", "planar_per_seed": {"0": 0.8},
+            "planar_success_rate": 0.8, "planar_scripted_success_rate": 0.76,
+            "mjx_per_seed": {"0": 0.6}, "mjx_success_rate": 0.6, "mjx_ci95": [0.6, 0.6],
+            "mjx_scripted_success_rate": 0.7, "mjx_settings": {"substeps": 10},
+            "command": "python -m jaxswarm.eval x --physics mjx",
+        }
+    }  # fmt: skip
+    text = "\n".join(sim_to_sim_lines(s2s))
+    assert "| DDQN-IC | 4 cylinders | 80% | 80% | 60% | 60 [60, 60] | 76% | 70% |" in text
+    assert "substeps 10" in text
+    section = "\n".join(beyond_section(grid, ctce, s2s))
+    assert "## Beyond the paper" in section and "81 / 70 / 90%" in section

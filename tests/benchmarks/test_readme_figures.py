@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from benchmarks import readme_figures
-from benchmarks.paper import cells, report
+from benchmarks.paper import beyond, cells, report
 
 REPO = Path(__file__).resolve().parents[2]
 # "93, 99 and 87%", "47-71%", "45 against 6%", "76 / 66 / 57%": every number of a percentage.
@@ -76,6 +76,16 @@ BLOCK_FIELDS = {
     ),  # fmt: skip
     "strong": SUMMARY
     + ("per_seed", "success_rate_1000", "per_seed_1000", "scripted_success_rate_1000", "paper"),
+    "ctce": SUMMARY + ("per_seed", "success_rate_1000", "ci95_1000"),
+    "sim-to-sim": (
+        "planar_per_seed",
+        "planar_success_rate",
+        "planar_scripted_success_rate",
+        "mjx_per_seed",
+        "mjx_success_rate",
+        "mjx_ci95",
+        "mjx_scripted_success_rate",
+    ),  # fmt: skip
 }
 
 
@@ -85,6 +95,7 @@ def recorded_percentages(fields):
     paths += glob.glob(f"{readme_figures.LEVERS}/*/eval.json")
     paths += glob.glob(f"{readme_figures.LEVERS}/*/validation.json")
     paths += glob.glob(f"{readme_figures.STRONG}/*.json")
+    paths += glob.glob(f"{beyond.CTCE_ROOT}/*.json") + glob.glob(f"{beyond.SIM_TO_SIM_ROOT}/*.json")
     paths += [
         f"{readme_figures.DEFAULT_RUN}/eval.json",
         f"{readme_figures.SCRIPTED_NO_OBSTACLES}/eval.json",
@@ -99,7 +110,8 @@ def recorded_percentages(fields):
     documents.append({"success_rate": 0.0, "paper": [v / 100 for v in cells.PAPER_TABLE1.values()]})
     found = set()
     for record in documents:
-        if "success_rate" in record:  # not a summary of another kind (paper_analysis.json)
+        # Not a summary of another kind (paper_analysis.json); sim-to-sim records have two.
+        if "success_rate" in record or "mjx_success_rate" in record:
             found |= rates_in({k: record.get(k) for k in fields})
     return found
 
