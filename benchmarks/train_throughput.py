@@ -7,8 +7,15 @@ For each algorithm and method, the whole training loop (environment, acting, rep
 GSP) runs `--ticks` ticks with the paper's learner sizes (DQN 64-128, DDPG/TD3 400-300, batch 100,
 one update per tick, one environment of 4 robots per seed) and reports steady-state rates at each
 number of vmapped seeds. `update_gflops` is XLA's own count of one learning iteration's floating
-point operations; `achieved_gflop_per_s` is that times the update rate, to compare with the two
-cores' fp32 peak (about 330 GFLOP/s on the CI machine, SPEC section 8).
+point operations; `achieved_gflop_per_s` is that times the update rate.
+
+The peak it is set against is measured first, on this machine: `peak_gflop_per_s` is the best
+fp32 rate of XLA's matrix product over chains of products at the update's own shapes (batch x
+hidden x hidden) and one large square product; `fraction_of_peak` = achieved / peak. Beside the
+loop's rate, `update_only_per_s` times the learning iteration alone (a scan of updates on one
+sampled batch each), so `loop_over_update_only` says what the environment, acting and replay
+cost on top of the updates. SPEC section 8's estimate of the two cores' peak (330 GFLOP/s) stays
+in `spec_peak_gflop_per_s` for comparison.
 """
 
 import argparse
@@ -23,7 +30,68 @@ from jaxswarm.config import paper_config
 from jaxswarm.learners import replay_sample
 from jaxswarm.train import make_train
 
-CPU_PEAK_GFLOPS = 330.0
+SPEC_PEAK_GFLOPS = 330.0  # SPEC section 8's estimate for the two cores, not a measurement
+PEAK_CHAIN = 32  # products per timed chain
+LARGE_SQUARE = 1024
+
+
+def _best_seconds(fn, *args, repeats=5):
+    jax.block_until_ready(fn(*args))  # compile
+    best = float("inf")
+    for _ in range(repeats):
+        start = time.perf_counter()
+        jax.block_until_ready(fn(*args))
+        best = min(best, time.perf_counter() - start)
+    return best
+
+
+def product_chain(rows, width, chain):
+    """-> (run, x, w): run(x, w) multiplies x (rows, width) by w (width, width) `chain` times.
+
+    w is scaled so that the values stay of order one: a chain that overflowed would time inf
+    and nan arithmetic rather than the products.
+    """
+    key_x, key_w = jax.random.split(jax.random.key(0))
+    x = jax.random.normal(key_x, (rows, width), jnp.float32)
+    w = jax.random.normal(key_w, (width, width), jnp.float32) / np.sqrt(width)
+    run = jax.jit(lambda x, w: jax.lax.fori_loop(0, chain, lambda _, y: y @ w, x))
+    return run, x, w
+
+
+def matmul_gflops(rows, width, chain=PEAK_CHAIN):
+    """fp32 GFLOP/s of XLA's (rows, width) @ (width, width) product, timed over a chain."""
+    run, x, w = product_chain(rows, width, chain)
+    return 2.0 * rows * width * width * chain / _best_seconds(run, x, w) / 1e9
+
+
+def measured_peak(shapes):
+    """{"peak_gflop_per_s": best rate, "peak_shapes": rate per "rows x width"} over the update's
+    (rows, width) product shapes and one large square product."""
+    rates = {
+        f"{rows}x{width}": matmul_gflops(rows, width)
+        for rows, width in sorted(set(shapes) | {(LARGE_SQUARE, LARGE_SQUARE)})
+    }
+    return {"peak_gflop_per_s": max(rates.values()), "peak_shapes": rates}
+
+
+def update_only_rate(trainer, carry, num_updates=200):
+    """Learning iterations per second alone (single seed): a scan of sample-and-update."""
+    from jaxswarm import methods
+    from jaxswarm.train import make_learner
+
+    config = trainer.config
+    learner = make_learner(config, methods.input_dim(config.method, config.num_robots))
+    single = jax.tree.map(lambda x: x[0], carry)
+
+    def updates(key, learner_state, replay):
+        def one(state, key):
+            batch = replay_sample(key, replay, config.learner.batch_size)
+            return learner.update(key, state, batch)[0], None
+
+        return jax.lax.scan(one, learner_state, jax.random.split(key, num_updates))[0]
+
+    seconds = _best_seconds(jax.jit(updates), jax.random.key(1), single.learner, single.replay)
+    return num_updates / seconds
 
 
 def update_flops(trainer, carry):
@@ -46,7 +114,7 @@ def update_flops(trainer, carry):
     return float(analysis.get("flops", float("nan")))
 
 
-def measure(algo, method, num_seeds, num_ticks, num_envs):
+def measure(algo, method, num_seeds, num_ticks, num_envs, peak):
     config = paper_config(
         **{
             "algo": algo,
@@ -69,6 +137,10 @@ def measure(algo, method, num_seeds, num_ticks, num_envs):
     ticks_per_s = num_ticks / steady_s
     flops = update_flops(trainer, carry)
     updates_per_s = ticks_per_s * config.updates_per_tick * num_seeds
+    only = update_only_rate(trainer, carry) if num_seeds == 1 else None
+    timing = {} if only is None else {
+        "update_only_per_s": only, "loop_over_update_only": updates_per_s / only
+    }  # fmt: skip
     return {
         "benchmark": "train_throughput",
         "algo": algo,
@@ -84,9 +156,12 @@ def measure(algo, method, num_seeds, num_ticks, num_envs):
         "updates_per_s": updates_per_s,
         "update_gflops": flops / 1e9,
         "achieved_gflop_per_s": flops / 1e9 * updates_per_s,
-        "cpu_peak_gflop_per_s": CPU_PEAK_GFLOPS,
+        **peak,
+        "fraction_of_peak": flops / 1e9 * updates_per_s / peak["peak_gflop_per_s"],
+        "spec_peak_gflop_per_s": SPEC_PEAK_GFLOPS,
         "compile_s": compile_s - steady_s,
         "steady_s": steady_s,
+        **timing,
     }
 
 
@@ -100,10 +175,15 @@ def main(argv=None):
     parser.add_argument("--out", default=None, help="append JSON lines to this file")
     args = parser.parse_args(argv)
     base = environment_record()
+    shapes = []
+    for algo in args.algos:
+        learner = getattr(paper_config(algo=algo), algo)
+        shapes += [(learner.batch_size, width) for width in learner.hidden]
+    peak = measured_peak(shapes)
     for algo in args.algos:
         for method in args.methods:
             for num_seeds in args.seeds:
-                record = measure(algo, method, num_seeds, args.ticks, args.envs)
+                record = measure(algo, method, num_seeds, args.ticks, args.envs, peak)
                 emit({**record, **base}, args.out)
 
 

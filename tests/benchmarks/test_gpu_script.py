@@ -27,5 +27,12 @@ def test_the_gpu_script_writes_every_json_at_small_sizes(tmp_path):
         ("gsp", 1),
         ("gsp", 2),
     }
+    for row in train_rows:
+        assert row["peak_gflop_per_s"] == max(row["peak_shapes"].values()) > 0
+        assert (
+            abs(row["fraction_of_peak"] * row["peak_gflop_per_s"] - row["achieved_gflop_per_s"])
+            < 1e-6
+        )
+    assert all(r["update_only_per_s"] > 0 for r in train_rows if r["seeds"] == 1)
     timed = json.load(open(tmp_path / "default_run_time.json"))
     assert timed["wall_s"] > 0 and timed["ticks"] == 100 and "device" in timed
