@@ -6,10 +6,19 @@ chunk run on their devices at the same time. Every seed runs the same single-see
 runs alone, so its result is bit-identical on any number of devices (tests/jaxswarm/
 test_devices.py). On a GPU node, each GPU trains its own seeds; on one CPU there is one device
 and nothing changes (XLA_FLAGS=--xla_force_host_platform_device_count=N splits a CPU into N).
+
+
+With `--shard-envs` a seed's environments are spread instead: `shard_envs` lays one seed's
+carry on a `Mesh` of all the devices, the environment-batched fields (environment states,
+observations, team views) split along their leading axis with a `NamedSharding`, everything else
+(learner, replay, keys) replicated, and XLA partitions the jitted chunk accordingly.
 """
 
 import jax
-from jax.sharding import SingleDeviceSharding
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec, SingleDeviceSharding
+
+ENV_AXIS = "envs"
 
 
 def seed_devices(num_seeds: int, devices=None) -> list:
@@ -29,3 +38,22 @@ def place(carries: list, devices: list) -> list:
 def devices_used(carries: list) -> int:
     """How many distinct devices the carries' arrays live on (eval.json's `num_devices`)."""
     return len({device for leaf in jax.tree.leaves(carries) for device in leaf.devices()})
+
+
+def env_shardings(carry, devices=None):
+    """The sharding of every leaf of one seed's TrainCarry for `shard_envs`."""
+    devices = jax.devices() if devices is None else list(devices)
+    mesh = Mesh(np.asarray(devices), (ENV_AXIS,))
+    split = NamedSharding(mesh, PartitionSpec(ENV_AXIS))
+    whole = NamedSharding(mesh, PartitionSpec())
+    shardings = jax.tree.map(lambda _: whole, carry)
+    batched = {name: jax.tree.map(lambda _: split, getattr(carry, name))
+               for name in ("env_state", "obs", "team")}  # fmt: skip
+    return shardings.replace(**batched)
+
+
+def shard_envs(carries: list, devices=None) -> list:
+    """Each seed's carry over all devices, its environments split between them (num_envs must
+    be a multiple of the device count)."""
+    devices = jax.devices() if devices is None else list(devices)
+    return [jax.device_put(carry, env_shardings(carry, devices)) for carry in carries]

@@ -96,6 +96,11 @@ def build_parser():
         default=1000,
         help="layouts of the second, larger test set (1000; 0 skips it)",
     )
+    parser.add_argument(
+        "--shard-envs",
+        action="store_true",
+        help="spread each seed's environments over all devices (default: seeds round robin)",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
 
@@ -443,14 +448,29 @@ def run_training(args, out):
 
     test_keys = evaluation.test_keys(args.eval_episodes)
     evaluate = jax.jit(lambda c: evaluate_carry(trainer, c, test_keys))
-    # One device per seed, round robin (jaxswarm.devices): bit-identical on any device count.
-    placement = devices.seed_devices(len(seeds))
-    carries = devices.place([init(jax.random.key(seed)) for seed in seeds], placement)
+    if args.shard_envs:
+        # Each seed's environments split over every device (jaxswarm.devices.shard_envs).
+        count = len(jax.devices())
+        if config.num_envs % count:
+            raise UsageError(
+                f"--shard-envs: num_envs={config.num_envs} is not a multiple of the {count} devices"
+            )
+
+        def place(carries):
+            return devices.shard_envs(carries)
+    else:
+        # One device per seed, round robin (jaxswarm.devices): bit-identical on any count.
+        placement = devices.seed_devices(len(seeds))
+
+        def place(carries):
+            return devices.place(carries, placement)
+
+    carries = place([init(jax.random.key(seed)) for seed in seeds])
     ckpt_dir = os.path.join(out, "checkpoints")
     metrics_path = os.path.join(out, "metrics.jsonl")
     if args.resume:
         try:
-            carries = devices.place(checkpoint.restore(ckpt_dir, carries), placement)
+            carries = place(checkpoint.restore(ckpt_dir, carries))
         except FileNotFoundError:  # killed before its first checkpoint: nothing to lose
             print(f"--resume: no checkpoint in {ckpt_dir} yet; training from tick 0", flush=True)
         except ValueError as error:

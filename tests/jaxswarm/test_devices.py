@@ -1,5 +1,8 @@
 """Seeds spread over devices train exactly as on one: `python -m jaxswarm.run --seeds 2` on a
-CPU split into 2 devices gives bit-identical per-seed results, and eval.json says 2 devices."""
+CPU split into 2 devices gives bit-identical per-seed results, and eval.json says 2 devices.
+With --shard-envs a seed's environments are split over the devices instead: the learner, the
+replay buffer and the environments stay bit-identical; only the logged reward sums, reduced
+across the devices in another order, may differ (within 1e-5 relative)."""
 
 import json
 import os
@@ -7,8 +10,10 @@ import subprocess
 import sys
 
 import jax
+import numpy as np
 
 from jaxswarm import devices
+from jaxswarm.analysis import load_run
 
 TINY_RUN = [
     "--algo", "dqn", "--method", "gsp", "--steps", "40", "--envs", "2", "--seeds", "3",
@@ -18,16 +23,14 @@ TINY_RUN = [
 ]  # fmt: skip
 
 
-def _run(out, device_count):
+def _run(out, device_count, argv=TINY_RUN):
     env = dict(os.environ, XLA_FLAGS=f"--xla_force_host_platform_device_count={device_count}")
-    subprocess.run(
-        [sys.executable, "-m", "jaxswarm.run", *TINY_RUN, "--out", out], env=env, check=True
-    )
+    subprocess.run([sys.executable, "-m", "jaxswarm.run", *argv, "--out", out], env=env, check=True)
     with open(os.path.join(out, "eval.json")) as f:
         report = json.load(f)
     with open(os.path.join(out, "metrics.jsonl")) as f:
         rows = [json.loads(line) for line in f]
-    return report, [(r["tick"], r["loss"], r["train_success"]) for r in rows]
+    return report, [(r["tick"], r["loss"], r["train_success"], r["mean_reward"]) for r in rows]
 
 
 def test_seeds_on_two_devices_equal_seeds_on_one(tmp_path):
@@ -36,6 +39,36 @@ def test_seeds_on_two_devices_equal_seeds_on_one(tmp_path):
     assert one["num_devices"] == 1 and two["num_devices"] == 2
     assert two["per_seed"] == one["per_seed"]
     assert two_rows == one_rows  # every chunk's summed losses, to the last bit
+
+
+def test_a_seeds_environments_split_over_two_devices_learn_exactly_as_on_one(tmp_path):
+    argv = list(TINY_RUN)
+    argv[argv.index("--seeds") + 1] = "2"
+    argv[argv.index("--envs") + 1] = "4"
+    one, one_rows = _run(str(tmp_path / "one"), 1, argv)
+    two, two_rows = _run(str(tmp_path / "two"), 2, argv + ["--shard-envs"])
+    assert one["num_devices"] == 1 and two["num_devices"] == 2
+    assert two["per_seed"] == one["per_seed"]
+    assert [r[:3] for r in two_rows] == [r[:3] for r in one_rows]
+    np.testing.assert_allclose([r[3] for r in two_rows], [r[3] for r in one_rows], rtol=1e-5)
+    _, carry_one, _ = load_run(str(tmp_path / "one"))
+    _, carry_two, _ = load_run(str(tmp_path / "two"))
+    for part in ("learner", "replay", "env_state", "obs"):
+        leaves = zip(
+            jax.tree.leaves(getattr(carry_one, part)),
+            jax.tree.leaves(getattr(carry_two, part)),
+            strict=True,
+        )
+        for a, b in leaves:
+            np.testing.assert_array_equal(np.asarray(a), np.asarray(b), err_msg=part)
+
+
+def test_shard_envs_needs_a_multiple_of_the_devices(tmp_path):
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2")
+    argv = [*TINY_RUN, "--shard-envs", "--envs", "3", "--out", str(tmp_path / "run")]
+    done = subprocess.run([sys.executable, "-m", "jaxswarm.run", *argv], env=env,
+                          capture_output=True, text=True)  # fmt: skip
+    assert done.returncode == 2 and "not a multiple of the 2 devices" in done.stderr
 
 
 def test_seeds_go_round_robin_over_the_devices():
