@@ -62,7 +62,7 @@ class MjxState(EnvState):
     payload_velocity: jax.Array  # (3,) float32: vx, vy (m/s, world frame), yaw rate (rad/s)
 
 
-def _scene_xml(num_robots: int, num_cylinders: int, settings: MjxSettings, timestep: float):
+def _scene_xml(num_robots, num_cylinders, has_gate, settings: MjxSettings, timestep: float):
     hx, hy = (float(v) for v in np.asarray(geo.ARENA_HALF_EXTENT))
     ring = 2 * np.pi * np.arange(num_robots) / num_robots
     grip = geo.RING_RADIUS * np.stack([np.cos(ring), np.sin(ring)], axis=-1)
@@ -91,10 +91,11 @@ def _scene_xml(num_robots: int, num_cylinders: int, settings: MjxSettings, times
     gate = "".join(
         f'<body name="gate{k}" mocap="true" pos="{-100 - 10 * k} 0 0"><geom name="gate{k}" '
         f'type="box" size="{geo.GATE_HALF_THICKNESS} {layouts.ARENA_HEIGHT / 2} 1"/></body>'
-        for k in range(2)
+        for k in range(2 if has_gate else 0)
     )
     moving = ["payload"] + [f"robot{i}" for i in range(num_robots)]
-    static = list(walls) + [f"cylinder{k}" for k in range(num_cylinders)] + ["gate0", "gate1"]
+    static = list(walls) + [f"cylinder{k}" for k in range(num_cylinders)]
+    static += ["gate0", "gate1"] if has_gate else []  # sphere-box pairs cost the most
     pairs = "".join(f'<pair geom1="{m}" geom2="{s}"/>' for m in moving for s in static)
     return f"""
 <mujoco model="collective_transport">
@@ -118,20 +119,26 @@ def _scene_xml(num_robots: int, num_cylinders: int, settings: MjxSettings, times
 """
 
 
-def build_model(num_robots: int, num_cylinders: int, settings: MjxSettings, dt: float):
-    """-> (mujoco.MjModel, mjx.Model) of the arena with `num_cylinders` placeable cylinders."""
-    xml = _scene_xml(num_robots, num_cylinders, settings, dt / settings.substeps)
+def build_model(num_robots, num_cylinders, has_gate, settings: MjxSettings, dt: float):
+    """-> (mujoco.MjModel, mjx.Model) of the arena with `num_cylinders` placeable cylinders and,
+    when `has_gate`, the gate's two placeable pieces."""
+    xml = _scene_xml(num_robots, num_cylinders, has_gate, settings, dt / settings.substeps)
     model = mujoco.MjModel.from_xml_string(xml)
     return model, mjx.put_model(model)
 
 
-def mocap_positions(layout: layouts.Layout, num_cylinders: int):
-    """(num_cylinders + 2, 3) mocap body positions of the layout's cylinders and gate pieces.
+def mocap_positions(layout: layouts.Layout, num_cylinders: int, has_gate: bool = True):
+    """(num_cylinders + 2 has_gate, 3) mocap positions of the layout's cylinders and gate pieces.
 
     Each gate piece is a fixed box one arena high; it is placed with its inner end at the
     piece's inner end, so the part beyond the arena's wall is out of reach. An empty piece (lo
     == hi) goes entirely beyond the wall.
     """
+    cylinders = jnp.concatenate(
+        [layout.cylinders[:num_cylinders], jnp.zeros((num_cylinders, 1))], axis=-1
+    )
+    if not has_gate:
+        return cylinders
     half = layouts.ARENA_HEIGHT / 2
     lo, hi = layout.gate_lo, layout.gate_hi  # piece 0 runs up from the south wall, 1 down
     x = (lo[:, 0] + hi[:, 0]) / 2
@@ -143,9 +150,6 @@ def mocap_positions(layout: layouts.Layout, num_cylinders: int):
             jnp.stack([jnp.where(present[0], x[0], -100.0), south_top - half, 0.0]),
             jnp.stack([jnp.where(present[1], x[1], -110.0), north_bottom + half, 0.0]),
         ]
-    )
-    cylinders = jnp.concatenate(
-        [layout.cylinders[:num_cylinders], jnp.zeros((num_cylinders, 1))], axis=-1
     )
     return jnp.concatenate([cylinders, gate], axis=0)
 
@@ -190,7 +194,7 @@ class MjxTransport(CollectiveTransport):
         self.settings = settings or MjxSettings()
         self._dt = float(EnvParams().dt if dt is None else dt)
         self.mj_model, self.model = build_model(
-            self.num_robots, self.num_cylinders, self.settings, self._dt
+            self.num_robots, self.num_cylinders, self.has_gate, self.settings, self._dt
         )
         # The aggregate's (3, 3) mass matrix on (x, y, yaw): it is the same in every pose.
         data = mujoco.MjData(self.mj_model)
@@ -221,7 +225,7 @@ class MjxTransport(CollectiveTransport):
         data = mjx.make_data(self.model).replace(
             qpos=jnp.concatenate([state.payload_pos, state.payload_angle[None]]),
             qvel=state.payload_velocity,
-            mocap_pos=mocap_positions(state.layout, self.num_cylinders),
+            mocap_pos=mocap_positions(state.layout, self.num_cylinders, self.has_gate),
         )
 
         timestep = params.dt / self.settings.substeps
