@@ -11,7 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxswarm.envs import CollectiveTransport, EnvParams, make_transport
+from jaxswarm.envs import CollectiveTransport, EnvParams, layouts, make_transport
 from jaxswarm.envs.mjx_physics import MjxTransport
 
 PARAMS = EnvParams(max_wheel_delta=1.0)
@@ -31,7 +31,7 @@ def wheel_commands(ticks, turn_at=150):
     return jnp.broadcast_to(forward + turn, (ticks, 4, 2))
 
 
-def rollout(env, start, headings, cylinders, commands):
+def rollout(env, start, headings, cylinders, commands, gate=None):
     """Open loop from a set pose: -> payload path (T, 2) and heading path (T,)."""
     _, state = env.reset(jax.random.PRNGKey(0), PARAMS)
     ring = start + 0.6 * jnp.stack([jnp.cos(env.ring_angle), jnp.sin(env.ring_angle)], -1)
@@ -42,6 +42,8 @@ def rollout(env, start, headings, cylinders, commands):
         robot_heading=headings,
         layout=state.layout.replace(cylinders=cylinders),
     )
+    if gate is not None:
+        state = state.replace(layout=state.layout.replace(gate_lo=gate[0], gate_hi=gate[1]))
 
     def tick(state, action):
         _, state, *_ = env.step_no_reset(state, action, PARAMS)
@@ -78,6 +80,18 @@ def test_the_aggregate_stops_at_a_wall_and_slides_along_a_cylinder(backends):
     cylinder = jnp.array([[0.0, 0.4], [0.0, 110.0]])
     for path, _ in both(backends, jnp.array([-3.0, 0.0]), east, cylinder, commands):
         assert float(path[-1, 0]) > 1.0 and float(path[-1, 1]) < -0.5, path[-1]
+
+
+def test_the_gate_stops_the_aggregate_and_its_opening_lets_it_through():
+    backends = (CollectiveTransport(4, "gate"), MjxTransport(4, "gate"))
+    gate = layouts.gate_pieces(0.0, 3.0, 2.2)  # a 2.2 m opening from y = 1.9 to 4.1 at x = 0
+    commands = wheel_commands(700, turn_at=10_000)
+    east = jnp.zeros(4)
+    face = -0.25 - 0.6 - 0.085036758  # the gate's west face less the aggregate's reach
+    for path, _ in both(backends, jnp.array([-3.0, -1.0]), east, FAR, commands, gate):
+        np.testing.assert_allclose(path[-1], [face, -1.0], atol=2e-3)
+    for path, _ in both(backends, jnp.array([-3.0, 3.0]), east, FAR, commands, gate):
+        assert float(path[-1, 0]) > 1.0  # through the opening and on
 
 
 def test_the_api_is_the_planar_ones(backends):
