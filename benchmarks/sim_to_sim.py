@@ -41,10 +41,15 @@ def evaluate_cell(name, grid_root=GRID_ROOT, root=ROOT):
     with open(os.path.join(grid_root, name + ".json")) as f:
         planar = json.load(f)
     argv = [folder, "--physics", "mjx"]
-    if eval_cli.main(argv) != 0:
-        raise RuntimeError(f"python -m jaxswarm.eval {' '.join(argv)} failed")
-    mjx_file = f"eval-obstacles{planar['obstacles']}-robots{planar['robots']}-test100-mjx.json"
-    with open(os.path.join(folder, mjx_file)) as f:
+    mjx_file = os.path.join(
+        folder, f"eval-obstacles{planar['obstacles']}-robots{planar['robots']}-test100-mjx.json"
+    )
+    # An evaluation already written after the cell finished training is of its final policies.
+    finished = os.path.getmtime(os.path.join(grid_root, name + ".json"))
+    if not (os.path.isfile(mjx_file) and os.path.getmtime(mjx_file) > finished):
+        if eval_cli.main(argv) != 0:
+            raise RuntimeError(f"python -m jaxswarm.eval {' '.join(argv)} failed")
+    with open(mjx_file) as f:
         mjx = json.load(f)
     record = {
         "cell": name,
@@ -65,6 +70,7 @@ def evaluate_cell(name, grid_root=GRID_ROOT, root=ROOT):
         "trained_by": planar["command"],
         **environment_record(),
     }
+    os.makedirs(root, exist_ok=True)
     write_json_atomically(os.path.join(root, name + ".json"), record)
     return record
 
