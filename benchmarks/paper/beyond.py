@@ -47,7 +47,7 @@ def ctce_lines(ctce, grid):
         return ["No CTCE cell has finished yet: `python -m benchmarks.ctce` runs them."]
     algo, methods = ACTDE_REFERENCE
     lines = [
-        "| obstacles | CTCE, brax PPO: per seed | mean [95% CI] | 1000 layouts "
+        "| obstacles | CTCE, brax PPO: per seed | mean [interval] | 1000 layouts "
         + "".join(f"| A-CTDE {algo.upper()}-{m.upper()} | 1000 layouts " for m in methods)
         + "| scripted | CTCE training (min) |",
         "|---|---|---|---" + "|---|---" * len(methods) + "|---|---|",
@@ -63,7 +63,8 @@ def ctce_lines(ctce, grid):
         lines.append(
             row + f"| {100 * r['scripted_success_rate']:.0f}% | {r['train_wall_s'] / 60:.1f} |"
         )
-    lines += ["", "Commands:", ""] + [f"- {n}: `{r['command']}`" for n, r in ctce.items()]
+    lines += ["", "Intervals: 95 percent, Student-t over seeds. Commands:", ""]
+    lines += [f"- {n}: `{r['command']}`" for n, r in ctce.items()]
     return lines
 
 
@@ -88,7 +89,8 @@ def sim_to_sim_lines(records):
     settings = next(iter(records.values()))["mjx_settings"]
     lines += [
         "",
-        "On the paper's 100 test layouts, every seed's final policy; MJX settings "
+        "On the paper's 100 test layouts, every seed's final policy (intervals: 95 percent, "
+        "Student-t over seeds); MJX settings "
         + ", ".join(f"{k} {v}" for k, v in settings.items())
         + ". Commands (`benchmarks/results/sim_to_sim/<cell>.json` holds each):",
         "",
