@@ -73,7 +73,7 @@ def sim_to_sim_lines(records):
     if not records:
         return ["No policy has been evaluated under MJX yet: `python -m benchmarks.sim_to_sim`."]
     lines = [
-        "| cell | obstacles | planar: per seed | mean | MJX: per seed | mean [95% CI] "
+        "| cell | obstacles | planar: per seed | mean | MJX: per seed | mean [interval] "
         "| scripted, planar | scripted, MJX |",
         "|---|---|---|---|---|---|---|---|",
     ]
