@@ -50,9 +50,25 @@ def _from_data(template, data: dict):
 
 
 def _manager(directory):
-    return ocp.CheckpointManager(
-        os.path.abspath(directory), options=ocp.CheckpointManagerOptions(max_to_keep=KEEP)
-    )
+    options = ocp.CheckpointManagerOptions(max_to_keep=KEEP)
+    if jax.process_count() > 1:
+        # A run over several processes (jaxswarm.distributed): each checkpoints its own seeds
+        # in its own folder, with no barrier across the processes. Orbax names the files by
+        # process, so a folder written by process I > 0 reads back in process I (its --resume),
+        # not in a single process.
+        me = jax.process_index()
+        options = ocp.CheckpointManagerOptions(
+            max_to_keep=KEEP,
+            multiprocessing_options=ocp.options.MultiprocessingOptions(
+                primary_host=me, active_processes={me}
+            ),
+        )
+    return ocp.CheckpointManager(os.path.abspath(directory), options=options)
+
+
+def _host_data(tree):
+    """Orbax stores only global arrays across processes: this process's arrays go as NumPy."""
+    return jax.device_get(tree) if jax.process_count() > 1 else tree
 
 
 DIGESTS = "jaxswarm_sha256.json"  # in each step's folder: {relative path: SHA-256 hex digest}
@@ -91,7 +107,7 @@ def damage(step_dir: str) -> str | None:
 
 def save(directory: str, step: int, carry) -> None:
     manager = _manager(directory)
-    manager.save(step, args=ocp.args.StandardSave(_to_data(carry)))
+    manager.save(step, args=ocp.args.StandardSave(_host_data(_to_data(carry))))
     manager.wait_until_finished()
     manager.close()
     step_dir = os.path.join(directory, str(step))
@@ -123,7 +139,9 @@ def restore(directory: str, template, report=None):
             problem = damage(os.path.join(directory, str(step))) if checked else None
             if problem is None:
                 try:
-                    data = manager.restore(step, args=ocp.args.StandardRestore(_to_data(template)))
+                    data = manager.restore(
+                        step, args=ocp.args.StandardRestore(_host_data(_to_data(template)))
+                    )
                     return _from_data(template, data)
                 except Exception as error:  # orbax raises many kinds for a damaged folder
                     first_line = (str(error).splitlines() or [type(error).__name__])[0]

@@ -1,4 +1,4 @@
-"""Where each seed trains: its own device, round robin over `jax.devices()`.
+"""Where each seed trains: its own device, round robin over this process's `jax.local_devices()`.
 
 A seed's carry is committed to one device with `jax.sharding.SingleDeviceSharding`; the jitted
 chunk then runs where its input lives, and JAX's asynchronous dispatch lets the seeds of one
@@ -23,7 +23,7 @@ ENV_AXIS = "envs"
 
 def seed_devices(num_seeds: int, devices=None) -> list:
     """The device of each of `num_seeds` seeds: seed i on devices[i % len(devices)]."""
-    devices = jax.devices() if devices is None else list(devices)
+    devices = jax.local_devices() if devices is None else list(devices)
     return [devices[i % len(devices)] for i in range(num_seeds)]
 
 
@@ -42,7 +42,7 @@ def devices_used(carries: list) -> int:
 
 def env_shardings(carry, devices=None):
     """The sharding of every leaf of one seed's TrainCarry for `shard_envs`."""
-    devices = jax.devices() if devices is None else list(devices)
+    devices = jax.local_devices() if devices is None else list(devices)
     mesh = Mesh(np.asarray(devices), (ENV_AXIS,))
     split = NamedSharding(mesh, PartitionSpec(ENV_AXIS))
     whole = NamedSharding(mesh, PartitionSpec())
@@ -55,5 +55,5 @@ def env_shardings(carry, devices=None):
 def shard_envs(carries: list, devices=None) -> list:
     """Each seed's carry over all devices, its environments split between them (num_envs must
     be a multiple of the device count)."""
-    devices = jax.devices() if devices is None else list(devices)
+    devices = jax.local_devices() if devices is None else list(devices)
     return [jax.device_put(carry, env_shardings(carry, devices)) for carry in carries]

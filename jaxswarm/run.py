@@ -101,6 +101,14 @@ def build_parser():
         action="store_true",
         help="spread each seed's environments over all devices (default: seeds round robin)",
     )
+    parser.add_argument(
+        "--coordinator",
+        default=None,
+        metavar="HOST:PORT",
+        help="one run over several processes with jax.distributed (jaxswarm.distributed)",
+    )
+    parser.add_argument("--num-processes", type=int, default=1, help="with --coordinator")
+    parser.add_argument("--process-id", type=int, default=0, help="with --coordinator")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
 
@@ -450,7 +458,7 @@ def run_training(args, out):
     evaluate = jax.jit(lambda c: evaluate_carry(trainer, c, test_keys))
     if args.shard_envs:
         # Each seed's environments split over every device (jaxswarm.devices.shard_envs).
-        count = len(jax.devices())
+        count = len(jax.local_devices())
         if config.num_envs % count:
             raise UsageError(
                 f"--shard-envs: num_envs={config.num_envs} is not a multiple of the {count} devices"
@@ -599,6 +607,65 @@ def run_training(args, out):
             f"scripted {large['scripted_success_rate_1000']:.1%}"
         )
     print(f"{line}; wrote {out}")
+    return report
+
+
+def run_distributed(args, out):
+    """This process's block of seeds in its own folder, then all seeds' scores in out/eval.json
+    (written by process 0); see jaxswarm.distributed."""
+    from jaxswarm import distributed  # before anything that starts JAX's backend
+
+    if args.algo == "scripted" or args.algo.startswith("brax-"):
+        raise UsageError(f"--coordinator: --algo {args.algo} runs in one process")
+    if not 0 <= args.process_id < args.num_processes:
+        raise UsageError(
+            f"--process-id {args.process_id} is out of range; allowed 0..{args.num_processes - 1}"
+        )
+    plan_path = os.path.join(out, "distributed.json")
+    if args.resume:  # the whole run's seeds; each process's block is in its folder's config
+        try:
+            with open(plan_path) as f:
+                plan = json.load(f)
+        except (OSError, ValueError) as error:
+            raise UsageError(f"--resume: cannot read {plan_path}: {error}") from None
+        if plan["num_processes"] != args.num_processes:
+            raise UsageError(f"--resume: the run has {plan['num_processes']} processes, not "
+                             f"--num-processes {args.num_processes}")  # fmt: skip
+        args.seed, args.seeds = plan["first_seed"], plan["seeds"]
+    else:
+        plan = {"first_seed": args.seed, "seeds": args.seeds, "num_processes": args.num_processes}
+        files.write_json_atomically(plan_path, plan)  # every process writes the same
+    if args.seeds < args.num_processes:
+        raise UsageError(
+            f"--seeds {args.seeds} is fewer than --num-processes {args.num_processes}: every "
+            "process needs a seed"
+        )
+    distributed.initialize(args.coordinator, args.num_processes, args.process_id)
+    from jaxswarm import evaluation
+
+    mine = argparse.Namespace(**vars(args))
+    mine.seed, mine.seeds = distributed.seed_block(
+        args.seed, args.seeds, args.process_id, args.num_processes
+    )
+    folder = distributed.process_folder(out, args.process_id)
+    _make_writable_folder(folder)
+    report = run_training(mine, folder)
+    per_seed = distributed.gather_scores("per_seed", report["per_seed"])
+    merged = {**report, "per_seed": per_seed, "num_processes": args.num_processes}
+    mean, low, high = evaluation.success_interval(list(per_seed.values()))
+    merged.update(success_rate=mean, ci95=[low, high])
+    if "per_seed_1000" in report:
+        per_seed_1000 = distributed.gather_scores("per_seed_1000", report["per_seed_1000"])
+        mean, low, high = evaluation.success_interval(list(per_seed_1000.values()))
+        merged.update(per_seed_1000=per_seed_1000, success_rate_1000=mean,
+                      ci95_1000=[low, high])  # fmt: skip
+    merged.pop("train_wall_s")  # each process's own is in its folder
+    if args.process_id == 0:
+        files.write_json_atomically(os.path.join(out, "eval.json"), merged)
+        print(
+            f"all {len(per_seed)} seeds over {args.num_processes} processes: "
+            f"{100 * merged['success_rate']:.0f}% on the test layouts; wrote {out}/eval.json"
+        )
 
 
 def evaluate_large(trainer, config, carries, seeds, num_episodes):
@@ -667,7 +734,9 @@ def main(argv=None) -> int:
         if args.resume:
             _refuse_flags_resume_cannot_honour(parser, args)
         _make_writable_folder(out)
-        if args.algo == "scripted":
+        if args.coordinator is not None:
+            run_distributed(args, out)
+        elif args.algo == "scripted":
             run_scripted(args, out)
         elif args.algo.startswith("brax-"):
             run_brax(args, out)
