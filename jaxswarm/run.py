@@ -621,6 +621,11 @@ def run_distributed(args, out):
         raise UsageError(
             f"--process-id {args.process_id} is out of range; allowed 0..{args.num_processes - 1}"
         )
+    if not args.resume and args.seeds < args.num_processes:
+        raise UsageError(
+            f"--seeds {args.seeds} is fewer than --num-processes {args.num_processes}: every "
+            "process needs a seed"
+        )
     plan_path = os.path.join(out, "distributed.json")
     if args.resume:  # the whole run's seeds; each process's block is in its folder's config
         try:
@@ -635,11 +640,6 @@ def run_distributed(args, out):
     else:
         plan = {"first_seed": args.seed, "seeds": args.seeds, "num_processes": args.num_processes}
         files.write_json_atomically(plan_path, plan)  # every process writes the same
-    if args.seeds < args.num_processes:
-        raise UsageError(
-            f"--seeds {args.seeds} is fewer than --num-processes {args.num_processes}: every "
-            "process needs a seed"
-        )
     distributed.initialize(args.coordinator, args.num_processes, args.process_id)
     from jaxswarm import evaluation
 

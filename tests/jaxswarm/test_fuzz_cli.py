@@ -27,6 +27,9 @@ RUN_CASES = [
     # conflicting combinations
     ["--method", "gk", "--robots", "1"], ["--resume"], ["--resume", "--algo", "td3"],
     ["--envs", "4096", "--set", "dqn.buffer_size=100"],
+    ["--coordinator", "127.0.0.1:1", "--num-processes", "2", "--process-id", "2"],
+    ["--coordinator", "127.0.0.1:1", "--num-processes", "2", "--seeds", "1"],
+    ["--coordinator", "127.0.0.1:1", "--algo", "scripted"],
 ]  # fmt: skip
 
 
