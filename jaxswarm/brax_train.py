@@ -57,7 +57,7 @@ class SACSettings:
     grad_updates_per_step: int = 1  # per tick of the batch
     tau: float = 5e-3
     reward_scaling: float = 0.1
-    min_replay_size: int = 8192
+    min_replay_size: int = 8192  # environment steps; capped at half the run's budget
     max_replay_size: int = 300_000
     normalize_observations: bool = True
     hidden: tuple[int, ...] = (256, 256)
@@ -175,7 +175,8 @@ def _sac(config, env, seed, progress_fn):
         grad_updates_per_step=s.grad_updates_per_step,
         tau=s.tau,
         reward_scaling=s.reward_scaling,
-        min_replay_size=s.min_replay_size,
+        # At most half the budget, so that a short run (a test, a smoke run) still trains.
+        min_replay_size=min(s.min_replay_size, config.num_timesteps // 2),
         max_replay_size=s.max_replay_size,
         normalize_observations=s.normalize_observations,
         network_factory=factory,

@@ -53,3 +53,19 @@ def test_bad_brax_arguments_exit_2_with_one_line(tmp_path, capsys, argv, needle)
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert needle in err and len(err.splitlines()) == 1 and "Traceback" not in err
+
+
+def test_a_short_sac_run_still_trains(monkeypatch):
+    # brax's SAC refuses a budget at or under its replay prefill; ours caps the prefill instead.
+    from brax.training.agents.sac import train as sac
+
+    from jaxswarm import brax_train
+
+    seen = {}
+    monkeypatch.setattr(sac, "train", lambda **kwargs: seen.update(kwargs))
+    config = brax_train.brax_config(algo="brax-sac", total_ticks=10, num_envs=256)
+    brax_train.train(config, seed=0)
+    assert seen["min_replay_size"] == 10 * 256 // 2 < seen["num_timesteps"]
+    long_run = brax_train.brax_config(algo="brax-sac", total_ticks=20_000)
+    brax_train.train(long_run, seed=0)
+    assert seen["min_replay_size"] == long_run.sac.min_replay_size
