@@ -118,6 +118,22 @@ def make_env(config: BraxConfig) -> BraxTransport:
     return BraxTransport(config.num_robots, config.obstacles, config.env)
 
 
+def _shared(config, env, seed, progress_fn) -> dict:
+    """The arguments brax's PPO and SAC take alike."""
+    return dict(
+        environment=env,
+        num_timesteps=config.num_timesteps,
+        episode_length=int(config.env.max_steps),
+        wrap_env_fn=wrap_for_training,
+        num_envs=config.num_envs,
+        num_evals=config.num_evals,
+        num_eval_envs=config.num_eval_envs,
+        deterministic_eval=True,
+        seed=seed,
+        progress_fn=progress_fn,
+    )
+
+
 def _ppo(config, env, seed, progress_fn):
     with quietly():
         from brax.training.agents.ppo import networks as ppo_networks
@@ -130,11 +146,7 @@ def _ppo(config, env, seed, progress_fn):
         value_hidden_layer_sizes=s.hidden,
     )
     return ppo.train(
-        environment=env,
-        num_timesteps=config.num_timesteps,
-        episode_length=int(config.env.max_steps),
-        wrap_env_fn=wrap_for_training,
-        num_envs=config.num_envs,
+        **_shared(config, env, seed, progress_fn),
         learning_rate=s.learning_rate,
         entropy_cost=s.entropy_cost,
         discounting=s.discounting,
@@ -148,11 +160,6 @@ def _ppo(config, env, seed, progress_fn):
         max_grad_norm=s.max_grad_norm,
         normalize_observations=s.normalize_observations,
         network_factory=factory,
-        num_evals=config.num_evals,
-        num_eval_envs=config.num_eval_envs,
-        deterministic_eval=True,
-        seed=seed,
-        progress_fn=progress_fn,
     )
 
 
@@ -164,11 +171,7 @@ def _sac(config, env, seed, progress_fn):
     s = config.sac
     factory = functools.partial(sac_networks.make_sac_networks, hidden_layer_sizes=s.hidden)
     return sac.train(
-        environment=env,
-        num_timesteps=config.num_timesteps,
-        episode_length=int(config.env.max_steps),
-        wrap_env_fn=wrap_for_training,
-        num_envs=config.num_envs,
+        **_shared(config, env, seed, progress_fn),
         learning_rate=s.learning_rate,
         discounting=s.discounting,
         batch_size=s.batch_size,
@@ -180,11 +183,6 @@ def _sac(config, env, seed, progress_fn):
         max_replay_size=s.max_replay_size,
         normalize_observations=s.normalize_observations,
         network_factory=factory,
-        num_evals=config.num_evals,
-        num_eval_envs=config.num_eval_envs,
-        deterministic_eval=True,
-        seed=seed,
-        progress_fn=progress_fn,
     )
 
 

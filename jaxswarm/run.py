@@ -113,7 +113,8 @@ def build_parser():
     return parser
 
 
-def make_config(args, algo=None):
+def _check_run_args(args):
+    """The checks every training command line shares, before anything is built."""
     from jaxswarm.config import PRESETS
 
     if args.preset not in PRESETS:
@@ -126,12 +127,11 @@ def make_config(args, algo=None):
         raise UsageError(f"--eval-episodes {args.eval_episodes} is out of range; allowed >= 1")
     if args.eval_large < 0:
         raise UsageError(f"--eval-large {args.eval_large} is out of range; allowed >= 0")
-    fields = {
-        "algo": algo or args.algo,
-        "method": args.method,
-        "obstacles": args.obstacles,
-        "num_robots": args.robots,
-    }
+
+
+def _config_fields(args, fields):
+    """`fields` with --steps, --envs, --failures and every --set FIELD=VALUE added."""
+    fields = dict(fields)
     if args.steps is not None:
         fields["total_ticks"] = args.steps
     if args.envs is not None:
@@ -143,6 +143,22 @@ def make_config(args, algo=None):
         if not sep:
             raise UsageError(f"--set {item!r} must look like FIELD=VALUE")
         fields[name.strip()] = value.strip()
+    return fields
+
+
+def make_config(args, algo=None):
+    from jaxswarm.config import PRESETS
+
+    _check_run_args(args)
+    fields = _config_fields(
+        args,
+        {
+            "algo": algo or args.algo,
+            "method": args.method,
+            "obstacles": args.obstacles,
+            "num_robots": args.robots,
+        },
+    )
     try:
         config = PRESETS[args.preset](**fields)
         from jaxswarm.envs import CollectiveTransport
@@ -237,31 +253,15 @@ def brax_config_from_args(args):
     from jaxswarm.brax_train import brax_config
     from jaxswarm.config import PRESETS
 
-    if args.preset not in PRESETS:
-        raise UsageError(f"--preset {args.preset!r} is not one of {sorted(PRESETS)}")
-    if args.seeds < 1:
-        raise UsageError(f"--seeds {args.seeds} is out of range; allowed >= 1")
-    if args.eval_episodes < 1:
-        raise UsageError(f"--eval-episodes {args.eval_episodes} is out of range; allowed >= 1")
-    if args.eval_large < 0:
-        raise UsageError(f"--eval-large {args.eval_large} is out of range; allowed >= 0")
+    _check_run_args(args)
     if args.method != "gsp":
         raise UsageError(
             f"--method {args.method!r} is for the A-CTDE learners; {args.algo} trains one "
             "centralised policy (leave --method out)"
         )
-    fields = {"algo": args.algo, "obstacles": args.obstacles, "num_robots": args.robots}
-    if args.steps is not None:
-        fields["total_ticks"] = args.steps
-    if args.envs is not None:
-        fields["num_envs"] = args.envs
-    if args.failures:
-        fields["env.failures"] = True
-    for item in args.set:
-        name, sep, value = item.partition("=")
-        if not sep:
-            raise UsageError(f"--set {item!r} must look like FIELD=VALUE")
-        fields[name.strip()] = value.strip()
+    fields = _config_fields(
+        args, {"algo": args.algo, "obstacles": args.obstacles, "num_robots": args.robots}
+    )
     try:
         config = brax_config(PRESETS[args.preset]().env, **fields)
         from jaxswarm.envs import CollectiveTransport

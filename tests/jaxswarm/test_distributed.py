@@ -12,12 +12,7 @@ import numpy as np
 from jaxswarm import distributed
 from jaxswarm.analysis import load_run
 
-TINY_RUN = [
-    "--algo", "dqn", "--method", "gsp", "--steps", "40", "--envs", "2", "--seeds", "3",
-    "--set", "env.max_steps=60", "--set", "learning_starts=5", "--set", "dqn.batch_size=16",
-    "--set", "dqn.hidden=[16, 16]", "--set", "chunk_ticks=20", "--eval-episodes", "4",
-    "--eval-large", "0", "--no-progress",
-]  # fmt: skip
+from .test_devices import TINY_RUN  # 3 seeds: blocks of 2 and 1 over two processes
 
 
 def _free_port():
