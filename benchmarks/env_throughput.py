@@ -4,7 +4,9 @@
     python -m benchmarks.env_throughput --physics mjx --batches 1 64 256   # MuJoCo MJX physics
 
 One JSON object per batch size (env_steps_per_s counts environment ticks, robot_steps_per_s
-robot ticks). With --compare (needs the [compare] extra) VMAS's "transport" scenario runs at the
+robot ticks), stepping through `envs.batch.step` with one key per environment;
+vmap_step_env_steps_per_s is the same rollout through `jax.vmap(env.step)`. With --compare
+(needs the [compare] extra) VMAS's "transport" scenario runs at the
 same batch sizes in the same process and the ratio is printed.
 """
 
@@ -15,15 +17,25 @@ import jax
 import jax.numpy as jnp
 
 from benchmarks.common import emit, environment_record
-from jaxswarm.envs import PHYSICS, make_transport
+from jaxswarm.envs import PHYSICS, batch, make_transport
 
 
-def make_rollout(env, params, num_envs, num_ticks):
+def make_rollout(env, params, num_envs, num_ticks, stepper="batch"):
+    """A jitted key -> scalar rollout through the public API, with one key per environment.
+
+    stepper "batch" is `envs.batch.step` (new episodes drawn only where one ended); "vmap" is
+    `jax.vmap(env.step)`, which draws one for every environment on every tick.
+    """
+    if stepper == "batch":
+
+        def step(keys, state, action):
+            return batch.step(env, keys, state, action, params)
+    else:
+        step = jax.vmap(lambda k, s, a: env.step(k, s, a, params))
+
     def rollout(key):
         key_reset, key_run = jax.random.split(key)
-        obs, state = jax.vmap(env.reset, in_axes=(0, None))(
-            jax.random.split(key_reset, num_envs), params
-        )
+        obs, state = batch.reset(env, jax.random.split(key_reset, num_envs), params)
 
         def tick(carry, key):
             state, total = carry
@@ -34,9 +46,9 @@ def make_rollout(env, params, num_envs, num_ticks):
                 minval=-params.max_wheel_delta,
                 maxval=params.max_wheel_delta,
             )
-            obs, state, reward, terminated, truncated, _ = jax.vmap(
-                env.step, in_axes=(0, 0, 0, None)
-            )(jax.random.split(key_step, num_envs), state, action, params)
+            obs, state, reward, terminated, truncated, _ = step(
+                jax.random.split(key_step, num_envs), state, action
+            )
             return (state, total + jnp.sum(reward) + jnp.sum(obs[..., -1])), None
 
         (state, total), _ = jax.lax.scan(
@@ -123,6 +135,9 @@ def main(argv=None):
         fn = make_rollout(env, params, num_envs, ticks)
         compile_s, run_s = measure(fn, jax.random.key(0))
         rate = num_envs * ticks / run_s
+        _, vmap_run_s = measure(
+            make_rollout(env, params, num_envs, ticks, "vmap"), jax.random.key(0)
+        )
         record = {
             "benchmark": "env_throughput",
             "batch": num_envs,
@@ -131,8 +146,10 @@ def main(argv=None):
             "obstacles": args.obstacles,
             "sensors": True,
             "physics": args.physics,
+            "stepper": "envs.batch.step",
             "env_steps_per_s": rate,
             "robot_steps_per_s": rate * args.robots,
+            "vmap_step_env_steps_per_s": num_envs * ticks / vmap_run_s,
             "compile_s": compile_s,
             "steady_s": run_s,
             **base,

@@ -25,8 +25,11 @@ def _solve3(a, b):
     c12 = a[0, 1] * a[2, 0] - a[0, 0] * a[2, 1]
     c22 = a[0, 0] * a[1, 1] - a[0, 1] * a[1, 0]
     det = a[0, 0] * c00 + a[0, 1] * c01 + a[0, 2] * c02
-    adjugate = jnp.array([[c00, c01, c02], [c01, c11, c12], [c02, c12, c22]])
-    return adjugate @ b / det
+    # The product with the adjugate written out: a batched 3x3 matmul vectorises poorly.
+    x0 = c00 * b[0] + c01 * b[1] + c02 * b[2]
+    x1 = c01 * b[0] + c11 * b[1] + c12 * b[2]
+    x2 = c02 * b[0] + c12 * b[1] + c22 * b[2]
+    return jnp.stack([x0, x1, x2]) / det
 
 
 def payload_twist(grip_offset, heading, forward_speed, attached, slip_weight):
@@ -42,22 +45,25 @@ def payload_twist(grip_offset, heading, forward_speed, attached, slip_weight):
     Returns:
       (3,) twist: linear velocity (2,) in m/s and angular velocity in rad/s.
     """
-    along = geo.unit(heading)  # (N, 2)
-    across = jnp.stack([-along[:, 1], along[:, 0]], axis=-1)
+    # W_i = h h^T + k n n^T weighs robot i's grip-point velocity error; J_i = [I | p_i] maps the
+    # twist to that velocity, p_i = perp(r_i). The normal equations sum J_i^T W_i J_i, whose
+    # blocks are W_i, W_i p_i and p_i^T W_i p_i. Written out in scalars: as einsums over these
+    # tiny matrices the batched step spent a third of its physics time in small matrix products.
+    hx, hy = jnp.cos(heading), jnp.sin(heading)  # (N,) heading h; the normal n is (-hy, hx)
     weight = attached.astype(jnp.float32)
-    # W_i = h h^T + k n n^T; J_i maps the twist to the grip point's velocity: [I | perp(r_i)].
-    w = (along[:, :, None] * along[:, None, :]) + slip_weight * (
-        across[:, :, None] * across[:, None, :]
-    )
-    w = w * weight[:, None, None]
-    perp = jnp.stack([-grip_offset[:, 1], grip_offset[:, 0]], axis=-1)  # (N, 2)
-    jac = jnp.concatenate(
-        [jnp.broadcast_to(jnp.eye(2), (heading.shape[0], 2, 2)), perp[:, :, None]], -1
-    )
-    normal_matrix = jnp.einsum("nki,nkl,nlj->ij", jac, w, jac)
-    commanded = along * forward_speed[:, None]
-    rhs = jnp.einsum("nki,nkl,nl->i", jac, w, commanded)
-    scale = 1.0 + jnp.trace(normal_matrix)
+    w_xx = weight * (hx * hx + slip_weight * hy * hy)
+    w_xy = weight * (hx * hy - slip_weight * hx * hy)
+    w_yy = weight * (hy * hy + slip_weight * hx * hx)
+    px, py = -grip_offset[:, 1], grip_offset[:, 0]
+    wp_x, wp_y = w_xx * px + w_xy * py, w_xy * px + w_yy * py  # W_i p_i
+    vx, vy = hx * forward_speed, hy * forward_speed  # commanded grip-point velocity
+    wv_x, wv_y = w_xx * vx + w_xy * vy, w_xy * vx + w_yy * vy  # W_i v_i
+    m_xx, m_xy, m_yy = jnp.sum(w_xx), jnp.sum(w_xy), jnp.sum(w_yy)
+    m_xw, m_yw = jnp.sum(wp_x), jnp.sum(wp_y)
+    m_ww = jnp.sum(px * wp_x + py * wp_y)
+    normal_matrix = jnp.array([[m_xx, m_xy, m_xw], [m_xy, m_yy, m_yw], [m_xw, m_yw, m_ww]])
+    rhs = jnp.array([jnp.sum(wv_x), jnp.sum(wv_y), jnp.sum(px * wv_x + py * wv_y)])
+    scale = 1.0 + m_xx + m_yy + m_ww
     return _solve3(normal_matrix + TWIST_REGULARIZATION * scale * jnp.eye(3), rhs)
 
 

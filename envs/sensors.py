@@ -54,28 +54,28 @@ def ray_distances(robot_pos, robot_heading, layout, has_gate=True):
     px, py = robot_pos[:, 0:1], robot_pos[:, 1:2]  # (N, 1)
     r = geo.ROBOT_RADIUS
 
-    def to_discs(centres, radius):
-        qx = px - centres[None, :, 0]  # (N, M): robot centre relative to disc centre
-        qy = py - centres[None, :, 1]
+    def to_disc(centre, radius):
+        qx, qy = px - centre[0], py - centre[1]  # (N, 1): robot centre relative to disc centre
         # With the ray origin o = p + r d: b = d.(o - c) = s + r, |o - c|^2 = |q|^2 + 2 r s + r^2.
-        s = dx[:, :, None] * qx[:, None, :] + dy[:, :, None] * qy[:, None, :]  # (N, 24, M)
+        s = dx * qx + dy * qy  # (N, 24)
         b = s + r
-        c = (qx * qx + qy * qy)[:, None, :] + 2 * r * s + (r * r - radius * radius)
+        c = (qx * qx + qy * qy) + 2 * r * s + (r * r - radius * radius)
         disc = b * b - c
         # The where keeps the gradient finite on a miss (sqrt' is infinite at 0).
         t = -b - jnp.sqrt(jnp.where(disc > 0.0, disc, 1.0))
-        hit = jnp.where(c <= 0.0, 0.0, jnp.where((disc > 0.0) & (t >= 0.0), t, geo.FAR))
-        num_robots = robot_pos.shape[0]
-        is_self = jnp.eye(num_robots, centres.shape[0], dtype=bool)  # robot i never sees itself
-        return jnp.min(jnp.where(is_self[:, None, :], geo.FAR, hit), axis=-1)
+        return jnp.where(c <= 0.0, 0.0, jnp.where((disc > 0.0) & (t >= 0.0), t, geo.FAR))
 
-    # Robots and cylinders in one pass: one set of discs, one reduction.
-    num_robots, num_cylinders = robot_pos.shape[0], layout.cylinders.shape[0]
-    centres = jnp.concatenate([robot_pos, layout.cylinders], axis=0)
-    radius = jnp.concatenate(
-        [jnp.full(num_robots, geo.ROBOT_RADIUS), jnp.full(num_cylinders, geo.CYLINDER_RADIUS)]
-    )
-    nearest = to_discs(centres, radius[None, None, :])
+    # One disc at a time, folded into a running minimum: a min over a disc axis would make XLA
+    # write every (robot, ray, disc) distance to memory before reducing them, the step's largest
+    # array by far; elementwise minima fuse into one loop. The minimum is exact in any order.
+    num_robots = robot_pos.shape[0]
+    robot_index = jnp.arange(num_robots)[:, None]
+    nearest = jnp.full(dx.shape, geo.FAR)
+    for j in range(num_robots):  # robot i never sees itself
+        hit = to_disc(robot_pos[j], geo.ROBOT_RADIUS)
+        nearest = jnp.minimum(nearest, jnp.where(robot_index == j, geo.FAR, hit))
+    for k in range(layout.cylinders.shape[0]):
+        nearest = jnp.minimum(nearest, to_disc(layout.cylinders[k], geo.CYLINDER_RADIUS))
     ox, oy = px + r * dx, py + r * dy
     hx, hy = geo.ARENA_HALF_EXTENT[0], geo.ARENA_HALF_EXTENT[1]
     ax, ay = jnp.maximum(jnp.abs(dx), 1e-9), jnp.maximum(jnp.abs(dy), 1e-9)

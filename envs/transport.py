@@ -184,6 +184,12 @@ class CollectiveTransport:
         obs, _ = self._observe(state, params)
         return obs, state
 
+    def new_episode(self, key, params: EnvParams):
+        """key -> (obs (N, 31), state, team view): a fresh episode, as a reset step returns it."""
+        state = self._initial_state(key, params)
+        obs, readings = self._observe(state, params)
+        return obs, state, self.team_view(state, params, readings)
+
     def _initial_state(self, key, params):
         key_pos, key_angle, key_obstacles, key_fail = jax.random.split(key, 4)
         payload_pos = jax.random.uniform(
@@ -296,15 +302,10 @@ class CollectiveTransport:
         resets with the opening that counts the episodes ending on this very tick.
         Returns (obs, state, info) with `info.team` the view of the state returned.
         """
-        reset_state = self._initial_state(key, params)
-        reset_obs, reset_readings = self._observe(reset_state, params)
+        reset_obs, reset_state, reset_team = self.new_episode(key, params)
         state = jax.tree.map(lambda r, s: jnp.where(done, r, s), reset_state, state)
         obs = jnp.where(done, reset_obs, obs)
-        team = jax.tree.map(
-            lambda r, s: jnp.where(done, r, s),
-            self.team_view(reset_state, params, reset_readings),
-            info.final_team,
-        )
+        team = jax.tree.map(lambda r, s: jnp.where(done, r, s), reset_team, info.final_team)
         return obs, state, info.replace(team=team)
 
     def step_no_reset(self, state: EnvState, action, params: EnvParams):

@@ -1,0 +1,90 @@
+"""Many environments at once, with new episodes drawn only where an episode ended.
+
+`jax.vmap(env.step)` draws and observes a fresh episode for every environment on every tick and
+keeps it only where the episode ended: `jnp.where` evaluates both sides. Drawing a layout and
+casting its 96 rays costs about as much as the tick itself, yet at 4096 environments only a
+handful end per tick. `step` here draws new episodes for at most `max_resets` of the ended
+environments, gathered by index, and scatters them back. When more end on one tick (for example
+all at once at the time limit), it falls back to the dense draw. Either way each environment gets
+the episode that its own key gives, so the results are those of `jax.vmap(env.step)`.
+
+Inside another `vmap` (seeds, say) the choice between the two ways turns into computing both,
+so the training loop, which vmaps seeds, keeps the dense draw.
+
+    keys = jax.random.split(key, num_envs)
+    obs, state = batch.reset(env, keys, params)
+    obs, state, reward, terminated, truncated, info = batch.step(env, keys, state, action, params)
+"""
+
+import jax
+import jax.numpy as jnp
+
+
+def resolve_max_resets(num_envs: int, max_resets: int | None) -> int:
+    """New episodes drawn sparsely per tick; the default, 1/32 of the batch, is far above the
+    usual endings per tick (a few per thousand environments)."""
+    if max_resets is None:
+        return max(1, -(-num_envs // 32))
+    if int(max_resets) < 1:
+        raise ValueError(f"max_resets={max_resets!r} must be an integer of at least 1")
+    return int(max_resets)
+
+
+def reset(env, keys, params):
+    """(B,) keys -> (obs (B, N, 31), state with a leading B axis)."""
+    return jax.vmap(env.reset, in_axes=(0, None))(keys, params)
+
+
+def step(env, keys, state, action, params, max_resets: int | None = None):
+    """`jax.vmap(env.step)` over B environments, drawing new episodes only where one ended.
+
+    Args:
+      env: a `CollectiveTransport` (or a subclass, such as the MJX one).
+      keys: (B,) one key per environment, as `env.step` takes.
+      state: the environments' states, leading axis B. action: (B, N, 2) wheel changes.
+      params: `EnvParams`, shared by the batch.
+      max_resets: static; ended environments handled sparsely per tick (default: B / 32).
+
+    Returns:
+      what `jax.vmap(env.step)` returns: obs, state, reward, terminated, truncated, info.
+    """
+    max_resets = resolve_max_resets(action.shape[0], max_resets)
+    final_obs, next_state, reward, terminated, truncated, info = jax.vmap(
+        env.step_no_reset, in_axes=(0, 0, None)
+    )(state, action, params)
+    obs, next_state, info = auto_reset(
+        env, keys, terminated | truncated, final_obs, next_state, info, params, max_resets
+    )
+    return obs, next_state, reward, terminated, truncated, info
+
+
+def auto_reset(env, keys, done, obs, state, info, params, max_resets: int | None = None):
+    """`jax.vmap(env.auto_reset)` over B environments; see `step`. done: (B,) bool."""
+    num_envs = done.shape[0]
+    max_resets = resolve_max_resets(num_envs, max_resets)
+
+    def dense(_):
+        return jax.vmap(env.auto_reset, in_axes=(0, 0, 0, 0, 0, None))(
+            keys, done, obs, state, info, params
+        )
+
+    if max_resets >= num_envs:
+        return dense(None)
+
+    def sparse(_):
+        # Indices of the ended environments; the unused slots point past the end and are dropped.
+        (ended,) = jnp.nonzero(done, size=max_resets, fill_value=num_envs)
+        fresh_obs, fresh_state, fresh_team = jax.vmap(env.new_episode, in_axes=(0, None))(
+            keys[jnp.minimum(ended, num_envs - 1)], params
+        )
+
+        def put(batch, fresh):
+            return batch.at[ended].set(fresh, mode="drop")
+
+        return (
+            put(obs, fresh_obs),
+            jax.tree.map(put, state, fresh_state),
+            info.replace(team=jax.tree.map(put, info.final_team, fresh_team)),
+        )
+
+    return jax.lax.cond(jnp.sum(done) <= max_resets, sparse, dense, None)

@@ -1,0 +1,88 @@
+"""`envs.batch.step`, which draws new episodes only where one ended, against `vmap(env.step)`.
+
+Integers and flags (time, failure ticks, terminated, truncated) agree exactly. Floats agree to
+within ATOL: the two programs are compiled apart, and XLA may round a vectorised sine or
+arctangent of a fresh episode differently in the last bit from the one of a smaller batch.
+"""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxswarm.envs import CollectiveTransport, batch
+
+NUM_ENVS = 16
+MAX_RESETS = 4
+ATOL = 1e-5
+
+
+@pytest.fixture(scope="module")
+def env():
+    return CollectiveTransport(num_robots=4, obstacles="gate")
+
+
+@pytest.fixture(scope="module")
+def params(env):
+    return env.default_params.replace(max_steps=12, failures=True, failure_max_tick=8)
+
+
+@pytest.fixture(scope="module")
+def steppers(env, params):
+    dense = jax.jit(jax.vmap(env.step, in_axes=(0, 0, 0, None)))
+    sparse = jax.jit(lambda k, s, a: batch.step(env, k, s, a, params, max_resets=MAX_RESETS))
+    return lambda k, s, a: dense(k, s, a, params), sparse
+
+
+def assert_same_step(dense_out, sparse_out):
+    for a, b in zip(jax.tree.leaves(dense_out), jax.tree.leaves(sparse_out), strict=True):
+        if jnp.issubdtype(a.dtype, jnp.floating):
+            np.testing.assert_allclose(a, b, rtol=0, atol=ATOL)
+        else:
+            np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("num_ending", [0, 3, MAX_RESETS, MAX_RESETS + 1, NUM_ENVS])
+def test_one_step_matches_vmap(env, params, steppers, num_ending):
+    """Sparse (at most MAX_RESETS endings) and the dense fallback (more) both match."""
+    dense, sparse = steppers
+    _, state = batch.reset(env, jax.random.split(jax.random.key(0), NUM_ENVS), params)
+    # The first `num_ending` environments reach the time limit on this tick.
+    state = state.replace(time=state.time.at[:num_ending].set(params.max_steps - 1))
+    keys = jax.random.split(jax.random.key(1), NUM_ENVS)
+    action = jnp.full((NUM_ENVS, env.num_robots, 2), 0.05)
+    dense_out, sparse_out = dense(keys, state, action), sparse(keys, state, action)
+    assert int(jnp.sum(dense_out[4])) == num_ending
+    # The ended environments start new episodes: time 0, a fresh layout from their own key.
+    ended = np.arange(NUM_ENVS) < num_ending
+    np.testing.assert_array_equal(np.asarray(sparse_out[1].time) == 0, ended)
+    assert_same_step(dense_out, sparse_out)
+
+
+def test_rollout_matches_vmap(env, params, steppers):
+    """Episodes of 12 ticks with failures: endings come one at a time and, every 12 ticks,
+    eight at once (the dense fallback); 40 ticks of either stepper reach the same states."""
+    dense, sparse = steppers
+    _, state = batch.reset(env, jax.random.split(jax.random.key(2), NUM_ENVS), params)
+    # Half the environments ten ticks apart, the other half in step: they end together.
+    index = jnp.arange(NUM_ENVS, dtype=jnp.int32)
+    state = state.replace(time=jnp.where(index < NUM_ENVS // 2, index, 0))
+    state_d = state_s = state
+    endings = []
+    for tick in range(40):
+        key_act, key_step = jax.random.split(jax.random.key(100 + tick))
+        action = jax.random.uniform(key_act, (NUM_ENVS, env.num_robots, 2), minval=-1, maxval=1)
+        keys = jax.random.split(key_step, NUM_ENVS)
+        dense_out, sparse_out = dense(keys, state_d, action), sparse(keys, state_s, action)
+        assert_same_step(dense_out, sparse_out)
+        state_d, state_s = dense_out[1], sparse_out[1]
+        endings.append(int(jnp.sum(dense_out[3] | dense_out[4])))
+    assert 0 < min(e for e in endings if e) <= MAX_RESETS < max(endings)
+
+
+def test_max_resets_must_be_positive(env, params):
+    assert batch.resolve_max_resets(4096, None) == 128
+    assert batch.resolve_max_resets(1, None) == 1
+    action = jnp.zeros((2, env.num_robots, 2))
+    with pytest.raises(ValueError, match="max_resets=0"):  # refused before anything runs
+        batch.step(env, None, None, action, params, max_resets=0)
