@@ -104,6 +104,7 @@ def profile(env, params, num_envs, repeats=5):
         "step_with_auto_reset": lambda: jax.vmap(env.step, in_axes=(0, 0, 0, None))(
             keys, state, action, params
         ),
+        "batch_step": lambda: batch.step(env, keys, state, action, params),
     }
     timings = {}
     for name, fn in parts.items():

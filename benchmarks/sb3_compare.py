@@ -96,7 +96,11 @@ def make_vec_env(num_envs, num_robots=4, obstacles="2", discrete=False, seed=0):
     return RobotsAsEnvs()
 
 
-def measure(algo, num_ticks, num_envs):
+def make_timed_learner(algo, num_envs):
+    """Builds SB3's learner on the VecEnv and warms it past learning_starts.
+
+    Returns timed(num_ticks) -> ticks per second of one `learn` call of num_ticks ticks.
+    """
     import torch
     from stable_baselines3 import DQN, TD3
 
@@ -110,10 +114,20 @@ def measure(algo, num_ticks, num_envs):
     robots = venv.num_envs
     # SB3 counts timesteps over all sub-environments: one tick is `robots` timesteps.
     model.learn(total_timesteps=(100 + 50) * robots)  # past learning_starts, warm
-    start = time.perf_counter()
-    model.learn(total_timesteps=num_ticks * robots, reset_num_timesteps=False)
-    elapsed = time.perf_counter() - start
-    ticks_per_s = num_ticks / elapsed
+
+    def timed(num_ticks):
+        start = time.perf_counter()
+        model.learn(total_timesteps=num_ticks * robots, reset_num_timesteps=False)
+        return num_ticks / (time.perf_counter() - start)
+
+    return timed
+
+
+def measure(algo, num_ticks, num_envs):
+    import torch
+
+    ticks_per_s = make_timed_learner(algo, num_envs)(num_ticks)
+    robots = num_envs * 4
     return {
         "benchmark": "sb3_train_throughput",
         "algo": algo,

@@ -114,8 +114,9 @@ def update_flops(trainer, carry):
     return float(analysis.get("flops", float("nan")))
 
 
-def measure(algo, method, num_seeds, num_ticks, num_envs, peak):
-    config = paper_config(
+def loop_config(algo, method, num_envs):
+    """The paper's learner sizes, learning from the first tick, a buffer that fits in memory."""
+    return paper_config(
         **{
             "algo": algo,
             "method": method,
@@ -124,16 +125,35 @@ def measure(algo, method, num_seeds, num_ticks, num_envs, peak):
             f"{algo}.buffer_size": 100_000,
         }
     )
+
+
+def make_timed_loop(config, num_seeds, num_ticks):
+    """Compiles a chunk of num_ticks ticks for num_seeds vmapped seeds and runs it once.
+
+    Returns (trainer, timed, first_s): timed() runs the next chunk and returns (carry, seconds);
+    first_s is the first chunk's time, compilation included.
+    """
     trainer = make_train(config)
     keys = jax.vmap(jax.random.key)(jnp.arange(num_seeds))
     carry = jax.jit(jax.vmap(trainer.init))(keys)
     chunk = jax.jit(jax.vmap(lambda c: trainer.run_chunk(c, num_ticks)))
     start = time.perf_counter()
     carry = jax.block_until_ready(chunk(carry))  # compiles, and fills the buffer past one batch
-    compile_s = time.perf_counter() - start
-    start = time.perf_counter()
-    carry = jax.block_until_ready(chunk(carry))
-    steady_s = time.perf_counter() - start
+    first_s = time.perf_counter() - start
+
+    def timed():
+        nonlocal carry
+        start = time.perf_counter()
+        carry = jax.block_until_ready(chunk(carry))
+        return carry, time.perf_counter() - start
+
+    return trainer, timed, first_s
+
+
+def measure(algo, method, num_seeds, num_ticks, num_envs, peak):
+    config = loop_config(algo, method, num_envs)
+    trainer, timed, first_s = make_timed_loop(config, num_seeds, num_ticks)
+    carry, steady_s = timed()
     ticks_per_s = num_ticks / steady_s
     flops = update_flops(trainer, carry)
     updates_per_s = ticks_per_s * config.updates_per_tick * num_seeds
@@ -159,7 +179,7 @@ def measure(algo, method, num_seeds, num_ticks, num_envs, peak):
         **peak,
         "fraction_of_peak": flops / 1e9 * updates_per_s / peak["peak_gflop_per_s"],
         "spec_peak_gflop_per_s": SPEC_PEAK_GFLOPS,
-        "compile_s": compile_s - steady_s,
+        "compile_s": first_s - steady_s,
         "steady_s": steady_s,
         **timing,
     }

@@ -68,8 +68,14 @@ def payload_twist(grip_offset, heading, forward_speed, attached, slip_weight):
 
 
 def grip_offsets(payload_angle, ring_angle):
-    """(,) payload angle, (N,) ring angles in the payload frame -> (N, 2) world offsets."""
-    return geo.RING_RADIUS * geo.unit(payload_angle + ring_angle)
+    """(,) payload angle, (N,) ring angles in the payload frame -> (N, 2) world offsets.
+
+    By the angle-sum identities: one sine and cosine per aggregate, not one per robot (the ring
+    angles are constants, so theirs fold away), since the step computes these three times a tick.
+    """
+    c, s = jnp.cos(payload_angle), jnp.sin(payload_angle)
+    ring_c, ring_s = jnp.cos(ring_angle), jnp.sin(ring_angle)
+    return geo.RING_RADIUS * jnp.stack([c * ring_c - s * ring_s, s * ring_c + c * ring_s], -1)
 
 
 def _penetrations(bodies, body_radius, body_active, obstacles):
