@@ -11,10 +11,12 @@ import dataclasses
 import hashlib
 import json
 import os
+import shutil
 import sys
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 import orbax.checkpoint as ocp
 
 from jaxswarm.files import fault_point, write_json_atomically
@@ -51,24 +53,36 @@ def _from_data(template, data: dict):
 
 def _manager(directory):
     options = ocp.CheckpointManagerOptions(max_to_keep=KEEP)
-    if jax.process_count() > 1:
-        # A run over several processes (jaxswarm.distributed): each checkpoints its own seeds
-        # in its own folder, with no barrier across the processes. Orbax names the files by
-        # process, so a folder written by process I > 0 reads back in process I (its --resume),
-        # not in a single process.
-        me = jax.process_index()
-        options = ocp.CheckpointManagerOptions(
-            max_to_keep=KEEP,
-            multiprocessing_options=ocp.options.MultiprocessingOptions(
-                primary_host=me, active_processes={me}
-            ),
-        )
     return ocp.CheckpointManager(os.path.abspath(directory), options=options)
 
 
-def _host_data(tree):
-    """Orbax stores only global arrays across processes: this process's arrays go as NumPy."""
-    return jax.device_get(tree) if jax.process_count() > 1 else tree
+# A run over several processes (jaxswarm.distributed) checkpoints each process's own seeds in its
+# own folder, with no barrier across the processes. Orbax's writers are built for one checkpoint
+# shared by every process: in process I > 0 they wrote the folder's metadata but none of the
+# arrays, so that process's checkpoints restored nothing. Such a process writes its step as one
+# NumPy archive instead, through the same write-then-rename and digests, and `restore` reads
+# both kinds in any number of processes.
+ARCHIVE = "carry.npz"
+
+
+def _save_archive(directory: str, step: int, data: dict) -> None:
+    step_dir = os.path.join(directory, str(step))
+    partial = f"{step_dir}.partial{os.getpid()}"
+    os.makedirs(partial)
+    with open(os.path.join(partial, ARCHIVE), "wb") as f:
+        np.savez(f, **jax.device_get(data))
+        f.flush()
+        os.fsync(f.fileno())
+    fault_point("checkpoint:archive")
+    os.replace(partial, step_dir)
+    for old in _steps(directory)[KEEP:]:
+        shutil.rmtree(os.path.join(directory, str(old)), ignore_errors=True)
+
+
+def _steps(directory: str) -> list[int]:
+    """Finished steps (orbax's or archives), newest first."""
+    names = os.listdir(directory) if os.path.isdir(directory) else []
+    return sorted((int(n) for n in names if n.isdigit()), reverse=True)
 
 
 DIGESTS = "jaxswarm_sha256.json"  # in each step's folder: {relative path: SHA-256 hex digest}
@@ -106,10 +120,14 @@ def damage(step_dir: str) -> str | None:
 
 
 def save(directory: str, step: int, carry) -> None:
-    manager = _manager(directory)
-    manager.save(step, args=ocp.args.StandardSave(_host_data(_to_data(carry))))
-    manager.wait_until_finished()
-    manager.close()
+    if jax.process_count() > 1:
+        os.makedirs(directory, exist_ok=True)
+        _save_archive(directory, step, _to_data(carry))
+    else:
+        manager = _manager(directory)
+        manager.save(step, args=ocp.args.StandardSave(_to_data(carry)))
+        manager.wait_until_finished()
+        manager.close()
     step_dir = os.path.join(directory, str(step))
     fault_point("checkpoint:digests")
     # Written last and atomically: a step without it is one whose write never finished.
@@ -128,9 +146,9 @@ def restore(directory: str, template, report=None):
         report = lambda line: print(line, file=sys.stderr)  # noqa: E731
     if not os.path.isdir(directory):
         raise FileNotFoundError(f"no checkpoint folder {directory}")
-    manager = _manager(directory)
+    manager = None
     try:
-        steps = sorted(manager.all_steps(), reverse=True)
+        steps = _steps(directory)
         if not steps:
             raise FileNotFoundError(f"no checkpoint in {directory}")
         checked = any(os.path.exists(os.path.join(directory, str(s), DIGESTS)) for s in steps)
@@ -139,9 +157,15 @@ def restore(directory: str, template, report=None):
             problem = damage(os.path.join(directory, str(step))) if checked else None
             if problem is None:
                 try:
-                    data = manager.restore(
-                        step, args=ocp.args.StandardRestore(_host_data(_to_data(template)))
-                    )
+                    archive = os.path.join(directory, str(step), ARCHIVE)
+                    if os.path.exists(archive):
+                        with np.load(archive) as stored:
+                            data = {name: stored[name] for name in stored.files}
+                    else:
+                        manager = manager or _manager(directory)
+                        data = manager.restore(
+                            step, args=ocp.args.StandardRestore(_to_data(template))
+                        )
                     return _from_data(template, data)
                 except Exception as error:  # orbax raises many kinds for a damaged folder
                     first_line = (str(error).splitlines() or [type(error).__name__])[0]
@@ -153,7 +177,8 @@ def restore(directory: str, template, report=None):
             )
         raise ValueError(f"no intact checkpoint in {directory} ({'; '.join(problems)})")
     finally:
-        manager.close()
+        if manager is not None:
+            manager.close()
 
 
 def config_from_dict(cls, values: dict):

@@ -46,10 +46,9 @@ def test_two_processes_train_each_seed_exactly_as_one_process(tmp_path):
         merged = json.load(f)
     assert merged["per_seed"] == alone["per_seed"] and merged["num_processes"] == 2
     assert merged["success_rate"] == alone["success_rate"]
-    # Process 0's seeds' trained learners, to the last bit (a folder of process 1 reads back
-    # only in process 1: orbax names its files by process).
+    # Every process's trained learners, read back here in one process, to the last bit.
     _, carries, seeds = load_run(one)
-    for process, expected in ((0, [0, 1]),):
+    for process, expected in ((0, [0, 1]), (1, [2])):
         _, theirs, their_seeds = load_run(distributed.process_folder(two, process))
         assert their_seeds == expected
         for index, seed in enumerate(their_seeds):
