@@ -5,7 +5,8 @@
 
 One JSON object per batch size (env_steps_per_s counts environment ticks, robot_steps_per_s
 robot ticks), stepping through `envs.batch.step` with one key per environment;
-vmap_step_env_steps_per_s is the same rollout through `jax.vmap(env.step)`. With --compare
+vmap_step_env_steps_per_s is the same rollout through `jax.vmap(env.step)` (--skip-vmap leaves it
+out). With --compare
 (needs the [compare] extra) VMAS's "transport" scenario runs at the
 same batch sizes in the same process and the ratio is printed.
 """
@@ -127,6 +128,9 @@ def main(argv=None):
     parser.add_argument("--out", default=None, help="append JSON lines to this file")
     parser.add_argument("--profile", action="store_true", help="also time the step's parts")
     parser.add_argument("--physics", default="planar", choices=PHYSICS)
+    parser.add_argument(
+        "--skip-vmap", action="store_true", help="leave out the jax.vmap(env.step) rollout"
+    )
     args = parser.parse_args(argv)
     env = make_transport(args.robots, args.obstacles, args.physics)
     params = env.default_params
@@ -134,11 +138,9 @@ def main(argv=None):
     for num_envs in args.batches:
         ticks = args.ticks if num_envs > 1 else max(args.ticks, 2000)
         fn = make_rollout(env, params, num_envs, ticks)
-        compile_s, run_s = measure(fn, jax.random.key(0))
+        key = jax.random.key(0)
+        compile_s, run_s = measure(fn, key)
         rate = num_envs * ticks / run_s
-        _, vmap_run_s = measure(
-            make_rollout(env, params, num_envs, ticks, "vmap"), jax.random.key(0)
-        )
         record = {
             "benchmark": "env_throughput",
             "batch": num_envs,
@@ -150,11 +152,13 @@ def main(argv=None):
             "stepper": "envs.batch.step",
             "env_steps_per_s": rate,
             "robot_steps_per_s": rate * args.robots,
-            "vmap_step_env_steps_per_s": num_envs * ticks / vmap_run_s,
             "compile_s": compile_s,
             "steady_s": run_s,
             **base,
         }
+        if not args.skip_vmap:
+            vmap_fn = make_rollout(env, params, num_envs, ticks, "vmap")
+            record["vmap_step_env_steps_per_s"] = num_envs * ticks / measure(vmap_fn, key)[1]
         if args.profile:
             record["profile"] = profile(env, params, num_envs)
         if args.compare:

@@ -23,7 +23,7 @@ python -m benchmarks.env_throughput --batches "${batches[@]}" --ticks "$ticks" \
   --out "$OUT/env_throughput.jsonl"
 # MuJoCo MJX physics (envs/mjx_physics.py): ten MuJoCo steps per tick, so fewer environments.
 python -m benchmarks.env_throughput --physics mjx --batches "${mjx_batches[@]}" --ticks "$ticks" \
-  --out "$OUT/env_throughput_mjx.jsonl"
+  --skip-vmap --out "$OUT/env_throughput_mjx.jsonl"
 python -m benchmarks.train_throughput --algos "${algos[@]}" --methods ic gsp \
   --seeds "${seeds[@]}" --ticks "$ticks" --out "$OUT/train_throughput.jsonl"
 start=$(date +%s.%N)
