@@ -54,9 +54,12 @@ class SACSettings:
     learning_rate: float = 3e-4
     discounting: float = 0.99
     batch_size: int = 256
-    grad_updates_per_step: int = 1  # per tick of the batch
+    grad_updates_per_step: int = 2  # per tick of the batch
     tau: float = 5e-3
-    reward_scaling: float = 0.1
+    # 1, not PPO's 0.1: with rewards ten times smaller the entropy bonus outweighed them and SAC
+    # stayed near random (0% after 20k ticks; 16% with these two settings in 15k ticks,
+    # benchmarks/README.md, "brax's SAC").
+    reward_scaling: float = 1.0
     min_replay_size: int = 8192  # environment steps; capped at half the run's budget
     max_replay_size: int = 300_000
     normalize_observations: bool = True
