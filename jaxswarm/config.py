@@ -190,8 +190,9 @@ def strong_config(**fields) -> TrainConfig:
     showed to learn more from each update, and a longer budget that still fits the 2-core
     machine's minutes (docs/FIDELITY.md lists every field that departs from the paper).
 
-    Over the fast preset: 3-step returns, LayerNorm in the Q network and the critics, and
-    60k ticks, so that the gate's curriculum reaches its final opening with half the run left.
+    Over the fast preset: 3-step returns, LayerNorm in the Q network and the critics, 60k
+    ticks, so that the gate's curriculum reaches its final opening with half the run left, and
+    constant learning rates for TD3 (it is still learning when its shorter grid budget ends).
     """
     base = fast_config(
         n_step=3,
@@ -201,6 +202,7 @@ def strong_config(**fields) -> TrainConfig:
             "ddqn.layer_norm": True,
             "ddpg.critic_layer_norm": True,
             "td3.critic_layer_norm": True,
+            "td3.lr_anneal": False,
         },
     )
     return override(base, fields) if fields else base

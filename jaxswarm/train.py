@@ -91,11 +91,19 @@ class Trainer(NamedTuple):
     config: TrainConfig
 
 
-def make_learner(config: TrainConfig, obs_dim: int):
+def learner_hyperparameters(config: TrainConfig):
+    """The chosen algorithm's config as the learner gets it: with `lr_anneal_steps` set to the
+    run's updates where it anneals (the learner's own `lr_anneal`, else the run's)."""
     hyper = config.learner
-    if config.lr_anneal:
+    anneal = config.lr_anneal if hyper.lr_anneal is None else hyper.lr_anneal
+    if anneal:
         updates = (config.total_ticks - config.learning_starts) * config.updates_per_tick
         hyper = dataclasses.replace(hyper, lr_anneal_steps=max(updates, 1))
+    return hyper
+
+
+def make_learner(config: TrainConfig, obs_dim: int):
+    hyper = learner_hyperparameters(config)
     if config.discrete:
         return make_dqn(hyper, obs_dim)
     return make_ddpg(hyper, obs_dim, 2, config.env.max_wheel_delta)

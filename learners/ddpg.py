@@ -56,6 +56,8 @@ class DDPGConfig:
         max_grad_norm: global-norm gradient clipping for both nets; None disables it.
         lr_anneal_steps: updates over which both learning rates fall linearly to a tenth;
             None keeps them constant (the paper).
+        lr_anneal: whether the training loop sets ``lr_anneal_steps`` to the run's updates;
+            None follows the run's own ``lr_anneal`` (a per-algorithm choice of a preset).
         twin_critics: TD3 clipped double-Q (min of two critics in the target).
         policy_delay: critic updates per actor/target update (TD3: 2).
         target_smoothing: TD3 target policy smoothing.
@@ -79,6 +81,7 @@ class DDPGConfig:
     loss: str = "mse"
     max_grad_norm: float | None = None
     lr_anneal_steps: int | None = None
+    lr_anneal: bool | None = None
     twin_critics: bool = False
     policy_delay: int = 1
     target_smoothing: bool = False
@@ -108,6 +111,7 @@ class DDPGConfig:
             raise ValueError(
                 f"lr_anneal_steps={self.lr_anneal_steps!r} is out of range; allowed None or >= 1"
             )
+        check_choice("lr_anneal", self.lr_anneal, (None, False, True))
         check_choice("twin_critics", self.twin_critics, (False, True))
         check_range("policy_delay", self.policy_delay, 1, _INF, high_open=True)
         if not isinstance(self.policy_delay, int):

@@ -41,6 +41,8 @@ class DQNConfig:
         max_grad_norm: global-norm gradient clipping; None disables it.
         lr_anneal_steps: updates over which the learning rate falls linearly to a tenth;
             None keeps it constant (the paper).
+        lr_anneal: whether the training loop sets ``lr_anneal_steps`` to the run's updates;
+            None follows the run's own ``lr_anneal`` (a per-algorithm choice of a preset).
         layer_norm: LayerNorm in the Q network's hidden layers (not in the paper).
     """
 
@@ -57,6 +59,7 @@ class DQNConfig:
     loss: str = "mse"
     max_grad_norm: float | None = None
     lr_anneal_steps: int | None = None
+    lr_anneal: bool | None = None
     layer_norm: bool = False
 
     def __post_init__(self):
@@ -71,6 +74,7 @@ class DQNConfig:
         check_range("target_update_every", self.target_update_every, 1, float("inf"))
         check_hidden("hidden", self.hidden)
         check_choice("double", self.double, (False, True))
+        check_choice("lr_anneal", self.lr_anneal, (None, False, True))
         if self.lr_anneal_steps is not None and (
             not isinstance(self.lr_anneal_steps, int) or self.lr_anneal_steps < 1
         ):

@@ -24,6 +24,13 @@ EARLIER_WHY = (
     "between 20% and 90% its intervals were mostly too wide to separate any pair (the grid above "
     "redoes its tables with the strong preset and 5 seeds)"
 )
+# The strong preset's TD3 cells from before it turned TD3's learning-rate anneal off (2026-12-17).
+TD3_ANNEALED = os.path.join("benchmarks", "results", "paper_strong_td3_annealed")
+TD3_ANNEALED_WHY = (
+    "trained with the strong preset while it still annealed TD3's learning rates to a tenth; "
+    "TD3 was still learning when they fell, and seeds collapsed (down to 20%), so the strong "
+    "preset now keeps them constant (`td3.lr_anneal`, docs/FIDELITY.md) and the grid reruns them"
+)
 # Cells run at a budget the grid no longer uses, kept as the reason it changed (Table II's).
 SHORT_BUDGET = os.path.join("benchmarks", "results", "paper_short_budget")
 SUPERSEDED_WHY = (

@@ -37,6 +37,8 @@ from benchmarks.paper.records import (
     SHORT_BUDGET,
     SUPERSEDED,
     SUPERSEDED_WHY,
+    TD3_ANNEALED,
+    TD3_ANNEALED_WHY,
     fmt,
     load_results,
     scripted_rates,
@@ -317,11 +319,15 @@ def _curve_lines(results):
     ]
 
 
-def _superseded_section(results, earlier, superseded):
+def _superseded_section(results, earlier, superseded, td3_annealed=None):
     """Every table cell's numbers over the grid's history: before the fixes of 2026-12-14, the
-    earlier grid (fast preset, 3 seeds), and now (the strong preset, 5 seeds)."""
+    earlier grid (fast preset, 3 seeds), the strong preset while it annealed TD3's learning
+    rates, and now (the strong preset, 5 seeds)."""
+    superseded, td3_annealed = superseded or {}, td3_annealed or {}
     names = sorted(
-        {n for n, r in earlier.items() if r["part"] not in EARLIER_PARTS} | set(superseded or {})
+        {n for n, r in earlier.items() if r["part"] not in EARLIER_PARTS}
+        | set(superseded)
+        | set(td3_annealed)
     )
     if not names:
         return []
@@ -331,16 +337,24 @@ def _superseded_section(results, earlier, superseded):
         "",
         f"Before the fix: kept in `{SUPERSEDED}/`, {SUPERSEDED_WHY}. Earlier grid: kept in",
         f"`{EARLIER}/`. Now: the grid above, which fills in as it runs.",
-        "",
-        "| cell | before the fix | earlier grid (fast, 3 seeds) | now |",
-        "|---|---|---|---|",
     ]
-    for name in names:
-        before = (superseded or {}).get(name)
-        lines.append(
-            f"| {name} | {fmt(before) if before else '-'} | {fmt(earlier.get(name))} | "
-            f"{fmt(results.get(name))} |"
+    header = "| cell | before the fix | earlier grid (fast, 3 seeds) | now |"
+    if td3_annealed:
+        lines += [
+            f"TD3 annealed: kept in `{TD3_ANNEALED}/`, {TD3_ANNEALED_WHY}.",
+        ]
+        header = (
+            "| cell | before the fix | earlier grid (fast, 3 seeds) "
+            "| strong, TD3 annealed (5 seeds) | now |"
         )
+    lines += ["", header, "|---" * (header.count("|") - 1) + "|"]
+    for name in names:
+        before = superseded.get(name)
+        row = f"| {name} | {fmt(before) if before else '-'} | {fmt(earlier.get(name))} | "
+        if td3_annealed:
+            annealed = td3_annealed.get(name)
+            row += f"{fmt(annealed) if annealed else '-'} | "
+        lines.append(row + f"{fmt(results.get(name))} |")
     return lines
 
 
@@ -444,10 +458,12 @@ def render_results(
     earlier=None,
     ctce=None,
     sim_to_sim=None,
+    td3_annealed=None,
 ) -> str:
     """docs/RESULTS.md from the cell records (never typed by hand): the grid's `results`, then
-    the earlier grid's (`earlier`, the fast preset with 3 seeds) and older `superseded` cells;
-    `ctce` and `sim_to_sim` are the records of the part beyond the paper (paper.beyond)."""
+    the earlier grid's (`earlier`, the fast preset with 3 seeds), older `superseded` cells and
+    the strong preset's TD3 cells from before it stopped annealing (`td3_annealed`); `ctce`
+    and `sim_to_sim` are the records of the part beyond the paper (paper.beyond)."""
     earlier = earlier or {}
     lines = [
         "# Results: the paper's experiments, regenerated",
@@ -520,7 +536,7 @@ def render_results(
     lines += beyond_section(results, ctce or {}, sim_to_sim or {})
     lines += _differences_section(results)
     lines += _earlier_section(earlier, short_budget or {})
-    lines += _superseded_section(results, earlier, superseded)
+    lines += _superseded_section(results, earlier, superseded, td3_annealed)
     lines += _figures_section(figures)
     lines += _cells_section(results)
     return "\n".join(lines) + "\n"
@@ -611,6 +627,7 @@ def write_report(root):
     figures_dir = os.path.join(os.path.dirname(results_md), "figures")
     superseded = load_results(SUPERSEDED) if root == ROOT else {}
     short_budget = load_results(SHORT_BUDGET) if root == ROOT else {}
+    td3_annealed = load_results(TD3_ANNEALED) if root == ROOT else {}
     earlier = load_results(EARLIER) if root == ROOT else {}
     ctce = load_ctce() if root == ROOT else {}
     sim_to_sim = load_sim_to_sim() if root == ROOT else {}
@@ -624,6 +641,7 @@ def write_report(root):
         earlier,
         ctce,
         sim_to_sim,
+        td3_annealed,
     )
     write_text_atomically(results_md, text)
     if root == ROOT:  # the READMEs quote the grid's own files, never a scratch root's

@@ -264,6 +264,16 @@ def test_every_table_cell_shows_its_history(tmp_path):
     )
     assert "| table1-td3-ic-2-n4 | 50 [40, 60] | 70 [60, 80] | 90 [80, 100] |" in text
     assert "over the grid's history" not in report.render_results({})
+    annealed_root = str(tmp_path / "annealed")
+    running.run_cell(c, annealed_root, ticks=10, seeds=3, runner=fake_runner([], rate=0.3))
+    text = report.render_results(
+        records.load_results(new),
+        superseded=superseded,
+        earlier=records.load_results(earlier),
+        td3_annealed=records.load_results(annealed_root),
+    )
+    row = "| table1-td3-ic-2-n4 | 50 [40, 60] | 70 [60, 80] | 30 [20, 40] | 90 [80, 100] |"
+    assert row in text and "TD3 annealed" in text
 
 
 def test_td3_ablation_stands_between_td3_and_ddpg(tmp_path):

@@ -1,6 +1,7 @@
 import pytest
 
-from jaxswarm.config import TrainConfig, fast_config, override, paper_config
+from jaxswarm.config import TrainConfig, fast_config, override, paper_config, strong_config
+from jaxswarm.train import learner_hyperparameters
 
 
 def test_paper_defaults_match_the_spec():
@@ -23,6 +24,7 @@ def test_paper_defaults_match_the_spec():
         ({"td3.gamma": "1.5"}, "gamma"),
         ({"nonsense": 1}, "nonsense"),
         ({"td3.hidden": "[0, 3]"}, "hidden"),
+        ({"td3.lr_anneal": "2"}, "lr_anneal"),
     ],
 )
 def test_bad_fields_name_themselves(fields, message):
@@ -36,3 +38,15 @@ def test_override_converts_strings_to_the_field_type():
     )
     assert config.num_envs == 8 and config.td3.hidden == (32, 32) and config.env.failures is True
     assert fast_config().env.reward != "paper"  # the fast preset departs from the paper
+
+
+def test_a_learner_can_decide_its_own_learning_rate_annealing():
+    updates = 20_000 - 500  # total_ticks - learning_starts, one update per tick
+    strong = {algo: strong_config(algo=algo, total_ticks=20_000) for algo in ("dqn", "td3")}
+    assert learner_hyperparameters(strong["dqn"]).lr_anneal_steps == updates  # the run's choice
+    assert learner_hyperparameters(strong["td3"]).lr_anneal_steps is None  # TD3's own
+    back_on = override(strong["td3"], {"td3.lr_anneal": "true"})
+    assert learner_hyperparameters(back_on).lr_anneal_steps == updates
+    only_td3 = paper_config(total_ticks=20_000, learning_starts=500, **{"td3.lr_anneal": True})
+    assert learner_hyperparameters(only_td3).lr_anneal_steps == updates
+    assert learner_hyperparameters(override(only_td3, {"algo": "ddpg"})).lr_anneal_steps is None
