@@ -70,6 +70,7 @@ BLOCK_FIELDS = {
         # validation.json's fields
         "scripted_success_rate",
         "success_rate_last_iterate",
+        "per_seed_last_iterate",
         "solved_by_some_seed",
         "solved_by_every_seed",
         "per_seed_epsilon",
