@@ -4,8 +4,9 @@
 
 For each `jaxswarm.run --out` folder, every seed's final greedy policy plays the 1000 layouts of
 `evaluation.VALIDATION` (their own seed and stream, disjoint from both test sets). A run that
-keeps a Polyak average of its params (`policy_ema_tau`) is scored twice, with the average and
-with the last iterate, so one run compares the two. Writes RUN_DIR/validation.json and prints
+keeps a Polyak average of its params (`policy_ema_tau`), or that chose its policy on the
+selection layouts (`select_every`), is scored twice: with the policy it reports and with the last
+iterate, so one run compares the two. Writes RUN_DIR/validation.json and prints
 one line per run. Scripted's score on the same layouts is in the file too, and how the seeds'
 failures overlap: the share of layouts that some seed solves and that every seed solves (when
 seeds fail on different layouts, no layout is out of reach and the loss is the policies').
@@ -49,8 +50,8 @@ def validate(folder: str, epsilons=()) -> dict:
         record["per_seed_epsilon"] = {
             str(e): _epsilon_rates(trainer, stacked, seeds, keys, e) for e in epsilons
         }
-    if carries[0].policy_ema is not None:
-        last_iterate = [c.replace(policy_ema=None) for c in carries]
+    if carries[0].policy_ema is not None or carries[0].chosen is not None:
+        last_iterate = [c.replace(policy_ema=None, chosen=None) for c in carries]
         record["per_seed_last_iterate"] = rates(last_iterate)
         record["success_rate_last_iterate"] = float(
             np.mean(list(record["per_seed_last_iterate"].values()))

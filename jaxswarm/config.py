@@ -43,6 +43,11 @@ class TrainConfig:
         average of the learner's params, moved this fraction towards them every tick; None
         acts with the last iterate (the paper). Exploration always acts with the last iterate.
       n_step: the replay stores n-step returns (1: one-step, the paper), cut at episode ends.
+      select_every: chunks between scorings of the greedy policy on `select_layouts` layouts
+        of evaluation.SELECTION (and once at the end); the best-scoring one is kept and is the
+        run's result (early stopping on layouts that nothing is reported on). 0: the result is
+        the last iterate (the paper).
+      select_layouts: how many selection layouts each scoring plays.
     """
 
     algo: str = "td3"
@@ -65,6 +70,8 @@ class TrainConfig:
     store_terminal: bool = True
     n_step: int = 1
     policy_ema_tau: float | None = None
+    select_every: int = 0
+    select_layouts: int = 200
     env: EnvParams = dataclasses.field(default_factory=EnvParams)
     dqn: DQNConfig = dataclasses.field(default_factory=DQNConfig)
     ddqn: DQNConfig = dataclasses.field(default_factory=lambda: DQNConfig(double=True))
@@ -88,6 +95,8 @@ class TrainConfig:
         _int_at_least("chunk_ticks", self.chunk_ticks, 1)
         _int_at_least("gate_every", self.gate_every, 1)
         _int_at_least("eval_every", self.eval_every, 0)
+        _int_at_least("select_every", self.select_every, 0)
+        _int_at_least("select_layouts", self.select_layouts, 1)
         _int_at_least("n_step", self.n_step, 1)
         if self.policy_ema_tau is not None and not 0.0 < self.policy_ema_tau <= 1.0:
             raise ValueError(
@@ -191,12 +200,16 @@ def strong_config(**fields) -> TrainConfig:
     machine's minutes (docs/FIDELITY.md lists every field that departs from the paper).
 
     Over the fast preset: 3-step returns, LayerNorm in the Q network and the critics, 60k
-    ticks, so that the gate's curriculum reaches its final opening with half the run left, and
-    constant learning rates for TD3 (it is still learning when its shorter grid budget ends).
+    ticks, so that the gate's curriculum reaches its final opening with half the run left,
+    constant learning rates for TD3 (it is still learning when its shorter grid budget ends),
+    and the run's result is its best greedy policy on 200 selection layouts, scored every 3
+    chunks, not its last iterate (TD3's greedy policy can collapse in the last 2000 ticks).
     """
     base = fast_config(
         n_step=3,
         total_ticks=60_000,
+        select_every=3,
+        select_layouts=200,
         **{
             "dqn.layer_norm": True,
             "ddqn.layer_norm": True,

@@ -6,7 +6,9 @@ policy, whatever its training seed, faces the same layouts and never trains on t
 - TEST, the paper's 100 test layouts;
 - TEST_1000, 1000 more from another seed, reported beside them: one seed's score on 100 layouts
   carries about +-3 points of sampling noise, on 1000 about +-1;
-- VALIDATION, for choosing anything (a checkpoint, a setting); never reported as a score.
+- VALIDATION, for choosing a setting (a lever, a preset); never reported as a score;
+- SELECTION, on which a run chooses its own checkpoint (TrainConfig.select_every), kept apart
+  from VALIDATION so that a run's validation score is not inflated by its own choice.
 """
 
 import dataclasses
@@ -70,6 +72,7 @@ class LayoutSet:
 TEST = LayoutSet("test", TEST_SEED, TEST_STREAM, NUM_TEST_EPISODES)
 TEST_1000 = LayoutSet("test_1000", 20261215, 0x7E58, 1000)
 VALIDATION = LayoutSet("validation", 20261216, 0x7A11, 1000)
+SELECTION = LayoutSet("selection", 20261217, 0x5E1E, 1000)
 
 # policy(obs (N, 31), team) -> wheel changes (N, 2); deterministic at evaluation.
 Policy = Callable[[jax.Array, TeamView], jax.Array]

@@ -408,6 +408,9 @@ def _recent_line(rows, record):
         )
     if "eval_success" in record:
         line += f"  greedy on test layouts {record['eval_success']:.0%}"
+    if "select_per_seed" in record:
+        scores = record["select_per_seed"]
+        line += f"  on selection layouts {sum(scores) / len(scores):.0%}"
     return line
 
 
@@ -456,6 +459,9 @@ def run_training(args, out):
 
     test_keys = evaluation.test_keys(args.eval_episodes)
     evaluate = jax.jit(lambda c: evaluate_carry(trainer, c, test_keys))
+    # The policy of this moment, not the chosen one: for curves and for the last iterate's score.
+    evaluate_live = jax.jit(lambda c: evaluate_carry(trainer, c.replace(chosen=None), test_keys))
+    select = jax.jit(trainer.select)
     if args.shard_envs:
         # Each seed's environments split over every device (jaxswarm.devices.shard_envs).
         count = len(jax.local_devices())
@@ -528,7 +534,7 @@ def run_training(args, out):
         chunks_done = done // chunk_ticks
         if config.eval_every and (chunks_done % config.eval_every == 0 or done >= total):
             # Greedy success of every seed on the test layouts, for success-against-time curves.
-            rates = [float(np.mean(jax.device_get(evaluate(c).success))) for c in carries]
+            rates = [float(np.mean(jax.device_get(evaluate_live(c).success))) for c in carries]
             record["eval_success"] = float(np.mean(rates))
             record["eval_per_seed"] = rates
         losses = [record["loss"], record["gsp_mse"]]
@@ -548,6 +554,11 @@ def run_training(args, out):
                 f"the {name} of seed {seeds[index]} became {value} at tick {tick}; training "
                 f"stopped and {kept}"
             )
+        if config.select_every and (chunks_done % config.select_every == 0 or done >= total):
+            # Early stopping on the selection layouts: each seed keeps its best policy so far.
+            carries, scores = map(list, zip(*[select(c) for c in carries], strict=True))
+            record["select_per_seed"] = [float(x) for x in jax.device_get(scores)]
+            record["chosen_tick_per_seed"] = [int(c.chosen.tick) for c in carries]
         rows.append(record)
         files.write_lines_atomically(metrics_path, rows)
         checkpoint.save(ckpt_dir, done, carries)
@@ -567,6 +578,18 @@ def run_training(args, out):
     large = {}
     if args.eval_large:  # the second test set: 10 times the layouts, a tenth of the noise
         large = evaluate_large(trainer, config, carries, seeds, args.eval_large)
+    chosen = {}
+    if config.select_every:  # what the chosen policies replaced, for the reader to compare
+        last = [float(np.mean(jax.device_get(evaluate_live(c).success))) for c in carries]
+        names = list(map(str, seeds))
+        chosen = {
+            "policy": "chosen on the selection layouts",
+            "chosen_tick": {s: int(c.chosen.tick) for s, c in zip(names, carries, strict=True)},
+            "selection_score": {
+                s: float(c.chosen.score) for s, c in zip(names, carries, strict=True)
+            },
+            "per_seed_last_iterate": dict(zip(names, last, strict=True)),
+        }
     report = {
         "success_rate": mean,
         "ci95": [low, high],
@@ -580,6 +603,7 @@ def run_training(args, out):
         "ticks": done,
         "num_devices": devices.devices_used(carries),
         **large,
+        **chosen,
     }
     files.write_json_atomically(os.path.join(out, "eval.json"), report)
     plots.save_learning_curve(

@@ -55,6 +55,17 @@ class ChunkStats:
 
 
 @struct.dataclass
+class ChosenPolicy:
+    """The greedy policy that scored best so far on the selection layouts (config.select_every):
+    what the run reports instead of its last iterate."""
+
+    params: chex.ArrayTree  # the learner's acting params (or their Polyak average)
+    gsp_params: chex.ArrayTree  # GSP's params when method "gsp"; () otherwise
+    score: jax.Array  # () float32 its success on the selection layouts (-1 before any)
+    tick: jax.Array  # () int32 the tick it was scored at
+
+
+@struct.dataclass
 class TrainCarry:
     learner: LearnerState
     replay: ReplayState
@@ -73,6 +84,8 @@ class TrainCarry:
     # a Polyak average of the learner's params, which the greedy policy acts with; None when
     # policy_ema_tau is None
     policy_ema: chex.ArrayTree | None = None
+    # the best-scoring greedy policy so far; None when select_every is 0
+    chosen: ChosenPolicy | None = None
 
 
 def _zero_stats():
@@ -84,7 +97,13 @@ class Trainer(NamedTuple):
     init: callable  # key -> TrainCarry
     run_chunk: callable  # (carry, num_ticks static) -> carry with fresh stats summed over it
     train: callable  # key -> TrainCarry after config.total_ticks
-    policy: callable  # carry -> evaluation.Policy (greedy, for any environment of the config)
+    # carry -> evaluation.Policy (greedy, for any environment of the config): the chosen
+    # policy when the run keeps one, else the last iterate (or its Polyak average)
+    policy: callable
+    # carry -> (carry, score ()): scores the current greedy policy on the selection layouts
+    # and keeps it as `carry.chosen` when it scores at least as well as the one kept
+    # (select_every > 0)
+    select: callable
     # carry -> evaluation.StochasticPolicy: acting as in training, with exploration noise
     exploring_policy: callable
     env: CollectiveTransport
@@ -120,6 +139,9 @@ def make_train(config: TrainConfig) -> Trainer:
     gsp = make_gsp(config.gsp, num_robots) if use_gsp else None
     batch_size = config.learner.batch_size
     curriculum = config.obstacles == "gate" and config.gate_curriculum
+
+    def gsp_params_of(gsp_state):
+        return gsp_state.params if use_gsp else jnp.zeros(())
 
     def gsp_prediction(gsp_state, broadcast):
         """(E, N) broadcasts -> (E,) deterministic predictions (zeros unless method "gsp")."""
@@ -169,10 +191,11 @@ def make_train(config: TrainConfig) -> Trainer:
             window = window_init(
                 jax.tree.map(lambda x: jnp.stack([x] * num_actors), example), config.n_step
             )
+        gsp_state = gsp.init(key_gsp, num_envs) if use_gsp else jnp.zeros(())
         return TrainCarry(
             learner=learner_state,
             replay=replay_init(example, config.learner.buffer_size),
-            gsp=gsp.init(key_gsp, num_envs) if use_gsp else jnp.zeros(()),
+            gsp=gsp_state,
             env_state=env_state,
             obs=obs,
             team=team,
@@ -183,6 +206,14 @@ def make_train(config: TrainConfig) -> Trainer:
             stats=_zero_stats(),
             window=window,
             policy_ema=None if config.policy_ema_tau is None else learner_state.params,
+            chosen=None
+            if not config.select_every
+            else ChosenPolicy(
+                params=learner_state.params,
+                gsp_params=gsp_params_of(gsp_state),
+                score=jnp.full((), -1.0, jnp.float32),
+                tick=jnp.zeros((), jnp.int32),
+            ),
         )
 
     def learn(key, carry: TrainCarry):
@@ -318,17 +349,45 @@ def make_train(config: TrainConfig) -> Trainer:
         prediction = gsp_prediction(carry.gsp, team.broadcast[None])[0]
         return methods.policy_input(config.method, obs, team, prediction)
 
-    def policy(carry: TrainCarry):
-        """Greedy policy of a (single-seed) carry, as evaluation.Policy: the learner's own
-        params, or their Polyak average when the config keeps one."""
-        state = carry.learner
+    def acting_carry(carry: TrainCarry) -> TrainCarry:
+        """The carry whose learner and GSP params the greedy policy acts with: the chosen ones,
+        else the Polyak average's, else the last iterate's."""
+        if carry.chosen is not None:
+            gsp_state = carry.gsp.replace(params=carry.chosen.gsp_params) if use_gsp else carry.gsp
+            learner_state = carry.learner.replace(params=carry.chosen.params)
+            return carry.replace(learner=learner_state, gsp=gsp_state, policy_ema=None, chosen=None)
         if carry.policy_ema is not None:
-            state = state.replace(params=carry.policy_ema)
+            learner_state = carry.learner.replace(params=carry.policy_ema)
+            return carry.replace(learner=learner_state, policy_ema=None)
+        return carry
+
+    def policy(carry: TrainCarry):
+        """Greedy policy of a (single-seed) carry, as evaluation.Policy (see acting_carry)."""
+        carry = acting_carry(carry)
 
         def act(obs, team):
-            return wheel_delta(learner.policy(state, team_input(carry, obs, team)))
+            return wheel_delta(learner.policy(carry.learner, team_input(carry, obs, team)))
 
         return act
+
+    selection_keys = evaluation.layout_keys(evaluation.SELECTION, config.select_layouts)
+
+    def select(carry: TrainCarry):
+        """Scores the current greedy policy (the chosen one set aside) on the selection layouts
+        and keeps it when it does at least as well as the chosen one: ties go to the later, more
+        trained policy."""
+        current = acting_carry(carry.replace(chosen=None))
+        result = evaluation.evaluate(env, env_params, policy(current), selection_keys)
+        score = jnp.mean(result.success.astype(jnp.float32))
+        candidate = ChosenPolicy(
+            params=current.learner.params,
+            gsp_params=gsp_params_of(current.gsp),
+            score=score,
+            tick=carry.tick,
+        )
+        better = score >= carry.chosen.score
+        chosen = jax.tree.map(lambda new, old: jnp.where(better, new, old), candidate, carry.chosen)
+        return carry.replace(chosen=chosen), score
 
     def exploring_policy(carry: TrainCarry):
         """The policy as it acted in training: epsilon-greedy or Gaussian noise at the carry's
@@ -346,7 +405,7 @@ def make_train(config: TrainConfig) -> Trainer:
 
         return act
 
-    return Trainer(init, run_chunk, train, policy, exploring_policy, env, config)
+    return Trainer(init, run_chunk, train, policy, select, exploring_policy, env, config)
 
 
 def evaluate_carry(trainer: Trainer, carry: TrainCarry, keys=None, env=None):

@@ -53,6 +53,9 @@ GRID_SEEDS = 5
 # 92.9 and 94.4% on the validation layouts on 2 cylinders (benchmarks/README.md, lever table);
 # the grid's cells at 20 000 show what the shorter budget costs.
 GRID_TICKS = {"dqn": 60_000, "ddqn": 60_000, "ddpg": 20_000, "td3": 20_000}
+# Chunks between the strong preset's scorings on the selection layouts (`select_every`): ten a
+# run at GRID_TICKS, so DDPG and TD3, with a third of the ticks, are scored every chunk.
+SELECT_EVERY_CHUNKS = {"dqn": 3, "ddqn": 3, "ddpg": 1, "td3": 1}
 # The paper's own setting (`--preset paper`, one environment) at the budget its epsilon schedule
 # implies: 1e-6 per step from 1 to 0.01 is about a million learning iterations.
 PAPER_BUDGET_TICKS = 1_000_000

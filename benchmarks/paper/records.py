@@ -4,6 +4,7 @@ A record is a cell (benchmarks.paper.cells) plus its results: per-seed success, 
 training wall time, curve, command, config, device and versions (benchmarks.paper.running).
 """
 
+import dataclasses
 import json
 import os
 
@@ -31,6 +32,34 @@ TD3_ANNEALED_WHY = (
     "TD3 was still learning when they fell, and seeds collapsed (down to 20%), so the strong "
     "preset now keeps them constant (`td3.lr_anneal`, docs/FIDELITY.md) and the grid reruns them"
 )
+# The strong preset's cells from before it chose each seed's policy on the selection layouts
+# (2026-12-17): their result was the last iterate. Training is the same, so a rerun cell's
+# `per_seed_last_iterate` repeats these cells' `per_seed`.
+LAST_ITERATE = os.path.join("benchmarks", "results", "paper_strong_last_iterate")
+LAST_ITERATE_WHY = (
+    "trained with the strong preset when a run's result was its last iterate; greedy policies "
+    "swung between evaluations (TD3-IC on 2 cylinders: a seed at 91% fell to 43% over its last "
+    "2000 ticks), so the strong preset now keeps each seed's best greedy policy on 200 selection "
+    "layouts (`select_every`, docs/FIDELITY.md) and the grid reruns them"
+)
+
+
+@dataclasses.dataclass(frozen=True)
+class Stage:
+    """A step of the strong grid's history: cells kept in `folder`, shown in their own column
+    of RESULTS.md's history table, oldest first."""
+
+    folder: str
+    column: str  # the history table's header
+    label: str  # how the sentence before the table names it
+    why: str
+
+
+STRONG_HISTORY = (
+    Stage(TD3_ANNEALED, "strong, TD3 annealed (5 seeds)", "TD3 annealed", TD3_ANNEALED_WHY),
+    Stage(LAST_ITERATE, "strong, last iterate (5 seeds)", "Last iterate", LAST_ITERATE_WHY),
+)
+
 # Cells run at a budget the grid no longer uses, kept as the reason it changed (Table II's).
 SHORT_BUDGET = os.path.join("benchmarks", "results", "paper_short_budget")
 SUPERSEDED_WHY = (

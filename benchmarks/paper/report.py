@@ -35,10 +35,9 @@ from benchmarks.paper.records import (
     EARLIER_WHY,
     ROOT,
     SHORT_BUDGET,
+    STRONG_HISTORY,
     SUPERSEDED,
     SUPERSEDED_WHY,
-    TD3_ANNEALED,
-    TD3_ANNEALED_WHY,
     fmt,
     load_results,
     scripted_rates,
@@ -319,15 +318,17 @@ def _curve_lines(results):
     ]
 
 
-def _superseded_section(results, earlier, superseded, td3_annealed=None):
+def _superseded_section(results, earlier, superseded, stages=()):
     """Every table cell's numbers over the grid's history: before the fixes of 2026-12-14, the
-    earlier grid (fast preset, 3 seeds), the strong preset while it annealed TD3's learning
-    rates, and now (the strong preset, 5 seeds)."""
-    superseded, td3_annealed = superseded or {}, td3_annealed or {}
+    earlier grid (fast preset, 3 seeds), each kept stage of the strong grid (`stages`: pairs of
+    records.Stage and its records, oldest first; a stage without records has no column), and
+    now (the strong preset, 5 seeds)."""
+    superseded = superseded or {}
+    stages = [(stage, kept) for stage, kept in stages if kept]
     names = sorted(
         {n for n, r in earlier.items() if r["part"] not in EARLIER_PARTS}
         | set(superseded)
-        | set(td3_annealed)
+        | {n for _, kept in stages for n in kept}
     )
     if not names:
         return []
@@ -338,22 +339,18 @@ def _superseded_section(results, earlier, superseded, td3_annealed=None):
         f"Before the fix: kept in `{SUPERSEDED}/`, {SUPERSEDED_WHY}. Earlier grid: kept in",
         f"`{EARLIER}/`. Now: the grid above, which fills in as it runs.",
     ]
-    header = "| cell | before the fix | earlier grid (fast, 3 seeds) | now |"
-    if td3_annealed:
-        lines += [
-            f"TD3 annealed: kept in `{TD3_ANNEALED}/`, {TD3_ANNEALED_WHY}.",
-        ]
-        header = (
-            "| cell | before the fix | earlier grid (fast, 3 seeds) "
-            "| strong, TD3 annealed (5 seeds) | now |"
-        )
+    lines += [f"{stage.label}: kept in `{stage.folder}/`, {stage.why}." for stage, _ in stages]
+    header = (
+        "| cell | before the fix | earlier grid (fast, 3 seeds) | "
+        + "".join(f"{stage.column} | " for stage, _ in stages)
+        + "now |"
+    )
     lines += ["", header, "|---" * (header.count("|") - 1) + "|"]
     for name in names:
         before = superseded.get(name)
         row = f"| {name} | {fmt(before) if before else '-'} | {fmt(earlier.get(name))} | "
-        if td3_annealed:
-            annealed = td3_annealed.get(name)
-            row += f"{fmt(annealed) if annealed else '-'} | "
+        for _, kept in stages:
+            row += f"{fmt(kept[name]) if name in kept else '-'} | "
         lines.append(row + f"{fmt(results.get(name))} |")
     return lines
 
@@ -458,11 +455,11 @@ def render_results(
     earlier=None,
     ctce=None,
     sim_to_sim=None,
-    td3_annealed=None,
+    history=(),
 ) -> str:
     """docs/RESULTS.md from the cell records (never typed by hand): the grid's `results`, then
     the earlier grid's (`earlier`, the fast preset with 3 seeds), older `superseded` cells and
-    the strong preset's TD3 cells from before it stopped annealing (`td3_annealed`); `ctce`
+    the strong grid's kept stages (`history`: pairs of records.Stage and its records); `ctce`
     and `sim_to_sim` are the records of the part beyond the paper (paper.beyond)."""
     earlier = earlier or {}
     lines = [
@@ -536,7 +533,7 @@ def render_results(
     lines += beyond_section(results, ctce or {}, sim_to_sim or {})
     lines += _differences_section(results)
     lines += _earlier_section(earlier, short_budget or {})
-    lines += _superseded_section(results, earlier, superseded, td3_annealed)
+    lines += _superseded_section(results, earlier, superseded, history)
     lines += _figures_section(figures)
     lines += _cells_section(results)
     return "\n".join(lines) + "\n"
@@ -627,7 +624,7 @@ def write_report(root):
     figures_dir = os.path.join(os.path.dirname(results_md), "figures")
     superseded = load_results(SUPERSEDED) if root == ROOT else {}
     short_budget = load_results(SHORT_BUDGET) if root == ROOT else {}
-    td3_annealed = load_results(TD3_ANNEALED) if root == ROOT else {}
+    history = [(s, load_results(s.folder)) for s in STRONG_HISTORY] if root == ROOT else []
     earlier = load_results(EARLIER) if root == ROOT else {}
     ctce = load_ctce() if root == ROOT else {}
     sim_to_sim = load_sim_to_sim() if root == ROOT else {}
@@ -641,7 +638,7 @@ def write_report(root):
         earlier,
         ctce,
         sim_to_sim,
-        td3_annealed,
+        history,
     )
     write_text_atomically(results_md, text)
     if root == ROOT:  # the READMEs quote the grid's own files, never a scratch root's

@@ -6,7 +6,7 @@ import os
 import time
 
 from benchmarks.common import environment_record
-from benchmarks.paper.cells import cell_seeds, cell_ticks
+from benchmarks.paper.cells import SELECT_EVERY_CHUNKS, cell_seeds, cell_ticks
 from benchmarks.paper.records import ROOT, cell_path
 from jaxswarm.files import write_json_atomically
 
@@ -56,9 +56,19 @@ def cell_argv(c, ticks, seeds, out):
         argv.append("--failures")
     if c.get("preset"):  # every cell names its preset; the CLI default may change
         argv += ["--preset", c["preset"]]
+    if c.get("preset") == "strong" and c["algo"] in ("ddpg", "td3"):
+        argv += ["--set", f"select_every={SELECT_EVERY_CHUNKS[c['algo']]}"]
     for key, value in c["extra"].items():
         argv += ["--set", f"{key}={value}"]
     return argv
+
+
+CHOSEN_FIELDS = (
+    "policy",
+    "chosen_tick",
+    "selection_score",
+    "per_seed_last_iterate",
+)
 
 
 def run_cell(c, root=ROOT, runner=None, ticks=None, seeds=None):
@@ -96,6 +106,9 @@ def run_cell(c, root=ROOT, runner=None, ticks=None, seeds=None):
         "scripted_success_rate": report.get("scripted_success_rate"),
         # the second test set, 1000 layouts (absent from cells run before it existed)
         **{k: v for k, v in report.items() if k.endswith("_1000")},
+        # a cell that chose its policies on the selection layouts (select_every): which, and
+        # what the last iterates scored instead
+        **{k: report[k] for k in CHOSEN_FIELDS if k in report},
         "train_wall_s": wall_s,
         "curve": curve,
         # The gate's curriculum opening when training stopped (tests use env.gate_opening).

@@ -9,7 +9,7 @@ from benchmarks.paper import __main__ as cli
 from benchmarks.paper import cells, claims, figures, records, report, running
 
 
-def fake_runner(calls, rate=0.5):
+def fake_runner(calls, rate=0.5, **report):
     def runner(argv):
         calls.append(argv)
         out = argv[argv.index("--out") + 1]
@@ -27,6 +27,7 @@ def fake_runner(calls, rate=0.5):
                 "episodes": 100,
                 "scripted_success_rate": 0.88,
                 "train_wall_s": 12.0,
+                **report,
             },
             open(os.path.join(out, "eval.json"), "w"),
         )
@@ -76,6 +77,20 @@ def test_finished_cells_are_skipped_and_half_written_ones_redone(tmp_path):
     assert "--resume" in calls[1]
     assert "--resume" not in records.load_results(root)[c["name"]]["command"]
     assert records.is_done(c, root)
+
+
+def test_a_cell_that_chose_its_policies_records_which_and_the_last_iterates(tmp_path):
+    chosen = {
+        "policy": "chosen on the selection layouts",
+        "chosen_tick": {"0": 4, "1": 10, "2": 10},
+        "selection_score": {"0": 0.9, "1": 0.8, "2": 0.7},
+        "per_seed_last_iterate": {"0": 0.2, "1": 0.5, "2": 0.5},
+    }
+    c = cells.grid()[0]
+    record = running.run_cell(c, str(tmp_path), ticks=10, seeds=3, runner=fake_runner([], **chosen))
+    assert {k: record[k] for k in chosen} == chosen
+    plain = running.run_cell(c, str(tmp_path / "plain"), ticks=10, seeds=3, runner=fake_runner([]))
+    assert not set(chosen) & set(plain)
 
 
 def test_results_document_from_fixture_json(tmp_path):
@@ -270,10 +285,29 @@ def test_every_table_cell_shows_its_history(tmp_path):
         records.load_results(new),
         superseded=superseded,
         earlier=records.load_results(earlier),
-        td3_annealed=records.load_results(annealed_root),
+        history=[(records.STRONG_HISTORY[0], records.load_results(annealed_root))],
     )
     row = "| table1-td3-ic-2-n4 | 50 [40, 60] | 70 [60, 80] | 30 [20, 40] | 90 [80, 100] |"
-    assert row in text and "TD3 annealed" in text
+    assert row in text and "TD3 annealed" in text and "Last iterate" not in text
+    # every kept stage has its column, oldest first
+    last_root = str(tmp_path / "last_iterate")
+    running.run_cell(c, last_root, ticks=10, seeds=3, runner=fake_runner([], rate=0.6))
+    text = report.render_results(
+        records.load_results(new),
+        superseded=superseded,
+        earlier=records.load_results(earlier),
+        history=[
+            (stage, records.load_results(folder))
+            for stage, folder in zip(
+                records.STRONG_HISTORY, [annealed_root, last_root], strict=True
+            )
+        ],
+    )
+    row = (
+        "| table1-td3-ic-2-n4 | 50 [40, 60] | 70 [60, 80] | 30 [20, 40] | 60 [50, 70] "
+        "| 90 [80, 100] |"
+    )
+    assert row in text and "strong, last iterate (5 seeds) | now |" in text
 
 
 def test_td3_ablation_stands_between_td3_and_ddpg(tmp_path):

@@ -6,7 +6,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxswarm import checkpoint
+from jaxswarm import checkpoint, evaluation
 from jaxswarm.config import fast_config
 from jaxswarm.envs import discrete_to_wheel_delta
 from jaxswarm.learners import make_gsp
@@ -346,3 +346,51 @@ def test_greedy_policy_acts_with_the_polyak_average_of_the_params():
     np.testing.assert_array_equal(
         trainer.policy(carry)(obs, team), trainer.policy(as_own)(obs, team)
     )
+
+
+def test_select_keeps_the_best_scoring_policy_and_the_greedy_policy_acts_with_it():
+    trainer = make_train(
+        tiny(
+            "td3",
+            "gsp",
+            learning_starts=2,
+            select_every=1,
+            select_layouts=3,
+            **{"td3.actor_lr": 0.05},
+        )
+    )
+    select = jax.jit(trainer.select)
+    five_ticks = jax.jit(lambda c: trainer.run_chunk(c, 5))
+    start = jax.jit(trainer.init)(jax.random.key(1))
+    first, score = select(start)
+    # it scores the policy of the moment on the first layouts of the selection set
+    keys = evaluation.layout_keys(evaluation.SELECTION, 3)
+    assert float(score) == float(np.mean(evaluate_carry(trainer, start, keys).success))
+    assert float(first.chosen.score) == float(score) and int(first.chosen.tick) == 0
+    # and leaves training alone
+    later = five_ticks(first)
+    assert leaves_equal(later.learner, five_ticks(start).learner)
+    assert not leaves_equal(later.learner.params, first.chosen.params)
+
+    # A kept policy that scored better stays; one that scored worse, or the same, is replaced.
+    unbeaten, _ = select(later.replace(chosen=later.chosen.replace(score=jnp.float32(2.0))))
+    assert leaves_equal(unbeaten.chosen.params, first.chosen.params)
+    assert int(unbeaten.chosen.tick) == 0
+    beaten, now = select(later.replace(chosen=later.chosen.replace(score=jnp.float32(-1.0))))
+    tied, _ = select(later.replace(chosen=later.chosen.replace(score=now)))
+    for replaced in (beaten, tied):
+        assert leaves_equal(replaced.chosen.params, later.learner.params)
+        assert leaves_equal(replaced.chosen.gsp_params, later.gsp.params)
+        assert int(replaced.chosen.tick) == 5
+
+    # The greedy policy acts with the chosen params, GSP's included, not the last iterate's.
+    team = jax.tree.map(lambda x: x[0], later.team)
+    obs = jax.random.normal(jax.random.key(2), (4, 31))  # one team of 4 robots
+    as_own = unbeaten.replace(
+        learner=unbeaten.learner.replace(params=first.chosen.params),
+        gsp=unbeaten.gsp.replace(params=first.chosen.gsp_params),
+        chosen=None,
+    )
+    acting = trainer.policy(unbeaten)(obs, team)
+    np.testing.assert_array_equal(acting, trainer.policy(as_own)(obs, team))
+    assert not np.array_equal(acting, trainer.policy(unbeaten.replace(chosen=None))(obs, team))
