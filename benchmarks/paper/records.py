@@ -33,8 +33,9 @@ TD3_ANNEALED_WHY = (
     "preset now keeps them constant (`td3.lr_anneal`, docs/FIDELITY.md) and the grid reruns them"
 )
 # The strong preset's cells from before it chose each seed's policy on the selection layouts
-# (2026-12-17): their result was the last iterate. Training is the same, so a rerun cell's
-# `per_seed_last_iterate` repeats these cells' `per_seed`.
+# (2026-12-17): their result was the last iterate. The scorings leave training alone, so a rerun
+# cell's `per_seed_last_iterate` repeats these cells' `per_seed` where the code they trained with
+# is unchanged (TD3-IC on 2 cylinders); cells trained before later fixes to the step differ.
 LAST_ITERATE = os.path.join("benchmarks", "results", "paper_strong_last_iterate")
 LAST_ITERATE_WHY = (
     "trained with the strong preset when a run's result was its last iterate; greedy policies "
