@@ -138,6 +138,11 @@ def _levers_of(config):
         words.append("LayerNorm in the Q network")
     if config.get("policy_ema_tau"):
         words.append("a Polyak-averaged greedy policy")
+    if config.get("select_every"):
+        words.append(
+            f"and as its result the best greedy policy on {config['select_layouts']} selection "
+            f"layouts, scored every {config['select_every']} chunks"
+        )
     return "".join(f", {w}" for w in words)
 
 

@@ -154,6 +154,11 @@ def test_the_default_runs_figures_are_its_eval_json():
     assert f"policy scores {100 * result['success_rate_1000']:.1f}%" in block
     with open(f"{readme_figures.DEFAULT_RUN}/run.json") as f:
         assert json.load(f)["command"] in " ".join(block.split())
+    # the block names how the run chose its result, from the run's own config
+    with open(f"{readme_figures.DEFAULT_RUN}/config.json") as f:
+        config = json.load(f)["config"]
+    chosen = f"the best greedy policy on {config['select_layouts']} selection layouts"
+    assert (chosen in " ".join(block.split())) == bool(config["select_every"])
 
 
 def test_readme_quotes_no_percentage_outside_its_generated_blocks():
