@@ -281,28 +281,26 @@ def test_every_table_cell_shows_its_history(tmp_path):
     assert "over the grid's history" not in report.render_results({})
     annealed_root = str(tmp_path / "annealed")
     running.run_cell(c, annealed_root, ticks=10, seeds=3, runner=fake_runner([], rate=0.3))
-    text = report.render_results(
-        records.load_results(new),
-        superseded=superseded,
-        earlier=records.load_results(earlier),
-        history=[(records.STRONG_HISTORY[0], records.load_results(annealed_root))],
-    )
+
+    def with_history(*roots):  # the kept stages' folders, oldest first
+        history = [
+            (stage, records.load_results(root))
+            for stage, root in zip(records.STRONG_HISTORY, roots, strict=False)
+        ]
+        return report.render_results(
+            records.load_results(new),
+            superseded=superseded,
+            earlier=records.load_results(earlier),
+            history=history,
+        )
+
+    text = with_history(annealed_root)
     row = "| table1-td3-ic-2-n4 | 50 [40, 60] | 70 [60, 80] | 30 [20, 40] | 90 [80, 100] |"
     assert row in text and "TD3 annealed" in text and "Last iterate" not in text
     # every kept stage has its column, oldest first
     last_root = str(tmp_path / "last_iterate")
     running.run_cell(c, last_root, ticks=10, seeds=3, runner=fake_runner([], rate=0.6))
-    text = report.render_results(
-        records.load_results(new),
-        superseded=superseded,
-        earlier=records.load_results(earlier),
-        history=[
-            (stage, records.load_results(folder))
-            for stage, folder in zip(
-                records.STRONG_HISTORY, [annealed_root, last_root], strict=True
-            )
-        ],
-    )
+    text = with_history(annealed_root, last_root)
     row = (
         "| table1-td3-ic-2-n4 | 50 [40, 60] | 70 [60, 80] | 30 [20, 40] | 60 [50, 70] "
         "| 90 [80, 100] |"
