@@ -26,17 +26,17 @@ from jaxswarm import evaluation
 from jaxswarm.analysis import load_run
 from jaxswarm.baseline import evaluate_scripted
 from jaxswarm.files import write_json_atomically
-from jaxswarm.train import evaluate_carry
 
 
 def validate(folder: str, epsilons=()) -> dict:
     trainer, stacked, seeds = load_run(folder)
     keys = evaluation.layout_keys(evaluation.VALIDATION)
-    evaluate = jax.jit(lambda c: evaluate_carry(trainer, c, keys))
+    # One compiled evaluation for the reported policies and the last iterates (`acting`).
+    score = jax.jit(lambda c: trainer.score(c, keys))
     carries = [jax.tree.map(lambda x, i=i: x[i], stacked) for i in range(len(seeds))]
 
     def successes(carries):
-        return [np.asarray(jax.device_get(evaluate(c).success)) for c in carries]
+        return [np.asarray(jax.device_get(score(trainer.acting(c)).success)) for c in carries]
 
     def rates(carries):
         return {str(s): float(np.mean(w)) for s, w in zip(seeds, successes(carries), strict=True)}

@@ -146,9 +146,123 @@ def run_episode(
 
 
 def evaluate(env, params, policy, keys=None, stochastic: bool = False) -> EpisodeResult:
-    """Runs every test layout in one batch: -> EpisodeResult with a leading episode axis."""
+    """Runs every test layout in one batch: -> EpisodeResult with a leading episode axis.
+
+    Every episode runs the whole time limit, frozen once it has ended, so that its paths can be
+    drawn; `outcomes` gives the same success and length for a fraction of the work.
+    """
     keys = test_keys() if keys is None else keys
     return jax.vmap(lambda k: run_episode(env, params, policy, k, stochastic))(keys)
+
+
+@struct.dataclass
+class Outcome:
+    success: jax.Array  # (E,) bool, the payload reached the goal within the limit
+    length: jax.Array  # (E,) int32, ticks until the end
+
+
+# Episodes in play at once in `outcomes`: enough rows to keep a CPU's matrix products efficient,
+# few enough that the episodes still running near the end do not drag many finished ones along.
+OUTCOME_SLOTS = 64
+
+
+def outcomes(
+    env: CollectiveTransport,
+    params: EnvParams,
+    policy,
+    keys=None,
+    stochastic: bool = False,
+    slots: int = OUTCOME_SLOTS,
+    count=None,
+) -> Outcome:
+    """Success and length of every layout of `keys`, as `evaluate` gives them, from a queue.
+
+    `slots` episodes are in play at once; when one ends, the next layout takes its slot, and the
+    loop stops when the last episode ends. `evaluate` instead steps every episode for the whole
+    time limit: an episode that succeeds in 300 ticks of 2500 wastes the rest, so a good policy's
+    score costs several times less here. Each episode sees the same layout, acting keys and
+    steps as in `run_episode`; which slot it runs in does not change its arithmetic.
+
+    Only the first `count` layouts are played (all by default; it may be traced): sets of any
+    size up to len(keys) then share one compiled program (see `padded`). The outcomes past
+    `count` are False and 0.
+    """
+    keys = test_keys() if keys is None else keys
+    capacity = keys.shape[0]
+    num_episodes = capacity if count is None else jnp.asarray(count, jnp.int32)
+    slots = max(1, min(slots, capacity))
+    max_steps = int(params.max_steps)
+    acting_keys = jax.vmap(lambda k: jax.random.fold_in(k, 0xAC7))(keys)
+
+    def begin(episode):
+        """The first observation, state and team of each slot's episode (slots,)."""
+        key = keys[jnp.minimum(episode, num_episodes - 1)]  # idle slots replay the last
+        obs, state = jax.vmap(lambda k: env.reset(k, params))(key)
+        return obs, state, jax.vmap(lambda s: env.team_view(s, params))(state)
+
+    def act(episode, t, obs, team):
+        if stochastic:
+            key = jax.vmap(jax.random.fold_in)(
+                acting_keys[jnp.minimum(episode, num_episodes - 1)], t
+            )
+            return jax.vmap(policy)(key, obs, team)
+        return jax.vmap(policy)(obs, team)
+
+    def playing(carry):
+        return jnp.any(carry[0] < num_episodes)
+
+    def tick(carry):
+        episode, t, obs, state, team, next_episode, success, length = carry
+        action = act(episode, t, obs, team)
+        stepped = jax.vmap(lambda s, a: env.step_no_reset(s, a, params))(state, action)
+        obs, state, _, terminated, truncated, info = stepped
+        team = info.final_team
+        t = t + 1
+        ended = (terminated | truncated | (t >= max_steps)) & (episode < num_episodes)
+        # Ended episodes write their outcome; the others write out of bounds, which is dropped.
+        slot_of = jnp.where(ended, episode, capacity)
+        success = success.at[slot_of].set(terminated, mode="drop")
+        length = length.at[slot_of].set(t, mode="drop")
+        # The ended slots take the next layouts in order (past the last: idle, never written).
+        rank = jnp.cumsum(ended) - 1
+        episode = jnp.where(ended, next_episode + rank, episode)
+        next_episode = next_episode + jnp.sum(ended)
+
+        def refill(obs, state, team):
+            fresh = begin(episode)
+            where = lambda new, old: jnp.where(
+                ended.reshape(ended.shape + (1,) * (old.ndim - 1)), new, old
+            )
+            return jax.tree.map(where, fresh, (obs, state, team))
+
+        obs, state, team = jax.lax.cond(jnp.any(ended), refill, lambda *x: x, obs, state, team)
+        t = jnp.where(ended, 0, t)
+        return episode, t, obs, state, team, next_episode, success, length
+
+    # Slots beyond `count` start idle.
+    episode = jnp.where(jnp.arange(slots) < num_episodes, jnp.arange(slots), capacity)
+    episode = episode.astype(jnp.int32)
+    obs, state, team = begin(episode)
+    init = (
+        episode,
+        jnp.zeros(slots, jnp.int32),
+        obs,
+        state,
+        team,
+        jnp.minimum(slots, num_episodes).astype(jnp.int32),
+        jnp.zeros(capacity, bool),
+        jnp.zeros(capacity, jnp.int32),
+    )
+    *_, success, length = jax.lax.while_loop(playing, tick, init)
+    return Outcome(success, length)
+
+
+def padded(keys: jax.Array, capacity: int) -> jax.Array:
+    """`keys` (n,) extended to (capacity,) by repeating the last, for `outcomes(count=n)`: the
+    test, selection and 1000-layout sets then run through one compiled evaluation."""
+    if keys.shape[0] > capacity:
+        raise ValueError(f"{keys.shape[0]} layouts do not fit a capacity of {capacity}")
+    return keys[jnp.minimum(jnp.arange(capacity), keys.shape[0] - 1)]
 
 
 def t975(dof: int) -> float:

@@ -5,8 +5,11 @@ import numpy as np
 from jaxswarm.envs.plotting import save_episodes
 from jaxswarm.files import save_figure_atomically
 
+# How many episodes a trajectories picture draws.
+TRAJECTORIES_DRAWN = 4
 
-def save_trajectories(path, result, layouts, params, num=4, title=None):
+
+def save_trajectories(path, result, layouts, params, num=TRAJECTORIES_DRAWN, title=None):
     """Writes the first `num` test episodes of an EpisodeResult batch to a PNG."""
     episodes = []
     for i in range(min(num, len(result.success))):

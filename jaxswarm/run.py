@@ -210,18 +210,19 @@ def run_scripted(args, out):
     import numpy as np
 
     from jaxswarm import evaluation, plots
-    from jaxswarm.baseline import evaluate_scripted
+    from jaxswarm.baseline import evaluate_scripted, scripted_policy
     from jaxswarm.envs import CollectiveTransport
 
     # The scripted controller learns nothing: the config only carries the environment's fields.
     config = make_config(args, algo="td3")
     env = CollectiveTransport(config.num_robots, config.obstacles)
     params = config.env
-    rate, result = evaluate_scripted(env, params, args.eval_episodes)
-
-    layouts = jax.vmap(lambda k: env.reset(k, params)[1].layout)(
-        evaluation.test_keys(args.eval_episodes)
-    )
+    capacity = max(args.eval_episodes, args.eval_large)
+    rate, result = evaluate_scripted(env, params, args.eval_episodes, capacity=capacity)
+    drawn = evaluation.test_keys(args.eval_episodes)[: plots.TRAJECTORIES_DRAWN]
+    policy = scripted_policy(params)
+    paths = jax.jit(lambda k: evaluation.evaluate(env, params, policy, k))(drawn)
+    layouts = jax.vmap(lambda k: env.reset(k, params)[1].layout)(drawn)
     report = {
         "policy": "scripted",
         "obstacles": config.obstacles,
@@ -233,11 +234,13 @@ def run_scripted(args, out):
     if args.eval_large:
         keys = evaluation.layout_keys(evaluation.TEST_1000, args.eval_large)
         report["episodes_1000"] = args.eval_large
-        report["success_rate_1000"], _ = evaluate_scripted(env, params, keys=keys)
+        report["success_rate_1000"], _ = evaluate_scripted(
+            env, params, keys=keys, capacity=capacity
+        )
     files.write_json_atomically(os.path.join(out, "eval.json"), report)
     plots.save_trajectories(
         os.path.join(out, "trajectories.png"),
-        result,
+        paths,
         layouts,
         params,
         title=f"scripted controller, obstacles {config.obstacles}: {rate:.0%} of test layouts",
@@ -458,10 +461,26 @@ def run_training(args, out):
     run_chunk = jax.jit(lambda c: trainer.run_chunk(c, chunk_ticks), donate_argnums=0)
 
     test_keys = evaluation.test_keys(args.eval_episodes)
-    evaluate = jax.jit(lambda c: evaluate_carry(trainer, c, test_keys))
-    # The policy of this moment, not the chosen one: for curves and for the last iterate's score.
-    evaluate_live = jax.jit(lambda c: evaluate_carry(trainer, c.replace(chosen=None), test_keys))
-    select = jax.jit(trainer.select)
+    # Every score of the run (test layouts, selection layouts, the 1000) goes through one
+    # compiled evaluation: sets are padded to the largest, and carries made alike by `acting`.
+    capacity = max(args.eval_episodes, args.eval_large, config.select_layouts)
+    score = jax.jit(trainer.score)
+
+    def successes(carry, keys, live=False):
+        """-> (len(keys),) bool: the greedy policy of `carry` (its live one, not the chosen
+        one, when `live`) on the layouts of `keys`."""
+        acting = trainer.acting(carry.replace(chosen=None) if live else carry)
+        outcome = score(acting, evaluation.padded(keys, capacity), keys.shape[0])
+        return np.asarray(jax.device_get(outcome.success))[: keys.shape[0]]
+
+    selection_keys = evaluation.layout_keys(evaluation.SELECTION, config.select_layouts)
+    keep = jax.jit(trainer.keep)
+
+    def select(carry):
+        """Trainer.select, its scoring through the shared evaluation."""
+        selection_score = np.mean(successes(carry, selection_keys, live=True), dtype=np.float32)
+        return keep(carry, selection_score), selection_score
+
     if args.shard_envs:
         # Each seed's environments split over every device (jaxswarm.devices.shard_envs).
         count = len(jax.local_devices())
@@ -534,7 +553,7 @@ def run_training(args, out):
         chunks_done = done // chunk_ticks
         if config.eval_every and (chunks_done % config.eval_every == 0 or done >= total):
             # Greedy success of every seed on the test layouts, for success-against-time curves.
-            rates = [float(np.mean(jax.device_get(evaluate_live(c).success))) for c in carries]
+            rates = [float(np.mean(successes(c, test_keys, live=True))) for c in carries]
             record["eval_success"] = float(np.mean(rates))
             record["eval_per_seed"] = rates
         losses = [record["loss"], record["gsp_mse"]]
@@ -557,7 +576,7 @@ def run_training(args, out):
         if config.select_every and (chunks_done % config.select_every == 0 or done >= total):
             # Early stopping on the selection layouts: each seed keeps its best policy so far.
             carries, scores = map(list, zip(*[select(c) for c in carries], strict=True))
-            record["select_per_seed"] = [float(x) for x in jax.device_get(scores)]
+            record["select_per_seed"] = [float(x) for x in scores]
             record["chosen_tick_per_seed"] = [int(c.chosen.tick) for c in carries]
         rows.append(record)
         files.write_lines_atomically(metrics_path, rows)
@@ -568,19 +587,19 @@ def run_training(args, out):
         sys.stderr.write("\n")
 
     # Greedy evaluation of every seed on the same test layouts.
-    per_seed, results = [], []
-    for carry in carries:
-        result = jax.device_get(evaluate(carry))
-        per_seed.append(float(np.mean(result.success)))
-        results.append(result)
+    per_seed = [float(np.mean(successes(c, test_keys))) for c in carries]
     mean, low, high = evaluation.success_interval(per_seed)
-    scripted_rate, _ = evaluate_scripted(trainer.env, config.env, args.eval_episodes)
+    scripted_rate, _ = evaluate_scripted(
+        trainer.env, config.env, args.eval_episodes, capacity=capacity
+    )
     large = {}
     if args.eval_large:  # the second test set: 10 times the layouts, a tenth of the noise
-        large = evaluate_large(trainer, config, carries, seeds, args.eval_large)
+        large = evaluate_large(
+            trainer, config, carries, seeds, successes, args.eval_large, capacity
+        )
     chosen = {}
     if config.select_every:  # what the chosen policies replaced, for the reader to compare
-        last = [float(np.mean(jax.device_get(evaluate_live(c).success))) for c in carries]
+        last = [float(np.mean(successes(c, test_keys, live=True))) for c in carries]
         names = list(map(str, seeds))
         chosen = {
             "policy": "chosen on the selection layouts",
@@ -612,10 +631,13 @@ def run_training(args, out):
         title=f"{config.algo.upper()}-{config.method.upper()}",
     )
     params = config.env
-    layouts = jax.vmap(lambda k: trainer.env.reset(k, params)[1].layout)(test_keys)
+    # The paths of the first few test episodes of the first seed, for the picture.
+    drawn = test_keys[: plots.TRAJECTORIES_DRAWN]
+    paths = jax.device_get(jax.jit(lambda c: evaluate_carry(trainer, c, drawn))(carries[0]))
+    layouts = jax.vmap(lambda k: trainer.env.reset(k, params)[1].layout)(drawn)
     plots.save_trajectories(
         os.path.join(out, "trajectories.png"),
-        results[0],
+        paths,
         layouts,
         params,
         title=f"{config.algo.upper()}-{config.method.upper()}, seed {seeds[0]}",
@@ -692,20 +714,18 @@ def run_distributed(args, out):
         )
 
 
-def evaluate_large(trainer, config, carries, seeds, num_episodes):
-    """eval.json's fields of the 1000-layout test set (evaluation.TEST_1000) for every seed."""
-    import jax
+def evaluate_large(trainer, config, carries, seeds, successes, num_episodes, capacity):
+    """eval.json's fields of the 1000-layout test set (evaluation.TEST_1000) for every seed;
+    `successes(carry, keys)` scores a carry's greedy policy."""
     import numpy as np
 
     from jaxswarm import evaluation
     from jaxswarm.baseline import evaluate_scripted
-    from jaxswarm.train import evaluate_carry
 
     keys = evaluation.layout_keys(evaluation.TEST_1000, num_episodes)
-    evaluate = jax.jit(lambda c: evaluate_carry(trainer, c, keys))
-    rates = [float(np.mean(jax.device_get(evaluate(c).success))) for c in carries]
+    rates = [float(np.mean(successes(c, keys))) for c in carries]
     mean, low, high = evaluation.success_interval(rates)
-    scripted, _ = evaluate_scripted(trainer.env, config.env, keys=keys)
+    scripted, _ = evaluate_scripted(trainer.env, config.env, keys=keys, capacity=capacity)
     return {
         "episodes_1000": num_episodes,
         "success_rate_1000": mean,

@@ -100,10 +100,17 @@ class Trainer(NamedTuple):
     # carry -> evaluation.Policy (greedy, for any environment of the config): the chosen
     # policy when the run keeps one, else the last iterate (or its Polyak average)
     policy: callable
+    # carry -> the carry that `policy` acts with, its chosen or averaged params swapped in and
+    # `chosen` and `policy_ema` set to None: every carry of a run then has one structure, so
+    # one compiled `score` serves the chosen policy and the live one
+    acting: callable
+    # (carry, keys (E,), count=None) -> evaluation.Outcome of the greedy policy on those layouts
+    score: callable
     # carry -> (carry, score ()): scores the current greedy policy on the selection layouts
     # and keeps it as `carry.chosen` when it scores at least as well as the one kept
-    # (select_every > 0)
+    # (select_every > 0); `keep` is its second half, for a caller that scores by itself
     select: callable
+    keep: callable  # (carry, score ()) -> carry
     # carry -> evaluation.StochasticPolicy: acting as in training, with exploration noise
     exploring_policy: callable
     env: CollectiveTransport
@@ -370,15 +377,25 @@ def make_train(config: TrainConfig) -> Trainer:
 
         return act
 
+    def score(carry: TrainCarry, keys, count=None) -> evaluation.Outcome:
+        """Greedy outcomes of the carry's policy on the layouts of `keys` (evaluation.outcomes:
+        the first `count` of them)."""
+        return evaluation.outcomes(env, env_params, policy(carry), keys, count=count)
+
     selection_keys = evaluation.layout_keys(evaluation.SELECTION, config.select_layouts)
 
     def select(carry: TrainCarry):
         """Scores the current greedy policy (the chosen one set aside) on the selection layouts
-        and keeps it when it does at least as well as the chosen one: ties go to the later, more
-        trained policy."""
+        and keeps it when it does at least as well as the chosen one (`keep`)."""
+        success = score(carry.replace(chosen=None), selection_keys).success
+        selection_score = jnp.mean(success.astype(jnp.float32))
+        return keep(carry, selection_score), selection_score
+
+    def keep(carry: TrainCarry, score) -> TrainCarry:
+        """The carry with its current greedy policy as `chosen` if `score` (its success on the
+        selection layouts) is at least the chosen one's: ties go to the later, more trained
+        policy."""
         current = acting_carry(carry.replace(chosen=None))
-        result = evaluation.evaluate(env, env_params, policy(current), selection_keys)
-        score = jnp.mean(result.success.astype(jnp.float32))
         candidate = ChosenPolicy(
             params=current.learner.params,
             gsp_params=gsp_params_of(current.gsp),
@@ -387,7 +404,7 @@ def make_train(config: TrainConfig) -> Trainer:
         )
         better = score >= carry.chosen.score
         chosen = jax.tree.map(lambda new, old: jnp.where(better, new, old), candidate, carry.chosen)
-        return carry.replace(chosen=chosen), score
+        return carry.replace(chosen=chosen)
 
     def exploring_policy(carry: TrainCarry):
         """The policy as it acted in training: epsilon-greedy or Gaussian noise at the carry's
@@ -405,7 +422,19 @@ def make_train(config: TrainConfig) -> Trainer:
 
         return act
 
-    return Trainer(init, run_chunk, train, policy, select, exploring_policy, env, config)
+    return Trainer(
+        init,
+        run_chunk,
+        train,
+        policy,
+        acting_carry,
+        score,
+        select,
+        keep,
+        exploring_policy,
+        env,
+        config,
+    )
 
 
 def evaluate_carry(trainer: Trainer, carry: TrainCarry, keys=None, env=None):

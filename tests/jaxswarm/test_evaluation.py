@@ -46,3 +46,43 @@ def test_the_three_layout_sets_are_fixed_and_share_no_layout():
     keys = [{tuple(k) for k in d} for d in data]
     assert [len(k) for k in keys] == [100, 1000, 1000]
     assert not (keys[0] & keys[1] or keys[0] & keys[2] or keys[1] & keys[2])
+
+
+def _short_episodes():
+    """An arena where the scripted controller succeeds on some layouts within a short limit and
+    runs out of time on others (a goal disc that reaches to near the starts: they lie 11-14 m
+    from its centre), so that outcomes of both kinds and several lengths turn up."""
+    from jaxswarm.envs import CollectiveTransport, EnvParams
+
+    env = CollectiveTransport(4, "2")
+    params = env.check_params(EnvParams(max_steps=300, goal_radius=11.0))
+    return env, params
+
+
+@pytest.mark.parametrize("stochastic", [False, True])
+def test_the_queue_of_outcomes_gives_evaluate_s_success_and_length_for_every_layout(stochastic):
+    import jax
+
+    from jaxswarm import evaluation
+    from jaxswarm.baseline import scripted_policy
+
+    env, params = _short_episodes()
+    keys = evaluation.layout_keys(evaluation.VALIDATION, 13)
+    greedy = scripted_policy(params)
+
+    def noisy(key, obs, team):  # a stochastic policy: its keys must follow the episode
+        return greedy(obs, team) + 0.5 * jax.random.normal(key, (obs.shape[0], 2))
+
+    policy = noisy if stochastic else greedy
+    full = jax.jit(lambda k: evaluation.evaluate(env, params, policy, k, stochastic))(keys)
+    # 4 slots for 13 layouts: most slots play several layouts one after another
+    queued = jax.jit(lambda k, c: evaluation.outcomes(env, params, policy, k, stochastic, 4, c))
+    both = queued(keys, 13)
+    np.testing.assert_array_equal(both.success, full.success)
+    np.testing.assert_array_equal(both.length, full.length)
+    assert 0 < np.sum(full.success) < 13 and len(set(np.asarray(full.length).tolist())) >= 3
+    # A padded set plays only its first `count` layouts; the rest stay unplayed.
+    part = queued(evaluation.padded(keys[:6], 13), 6)
+    np.testing.assert_array_equal(part.success[:6], full.success[:6])
+    np.testing.assert_array_equal(part.length[:6], full.length[:6])
+    assert not np.any(part.success[6:]) and not np.any(part.length[6:])
