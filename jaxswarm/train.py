@@ -358,11 +358,22 @@ def make_train(config: TrainConfig) -> Trainer:
 
     def acting_carry(carry: TrainCarry) -> TrainCarry:
         """The carry whose learner and GSP params the greedy policy acts with: the chosen ones,
-        else the Polyak average's, else the last iterate's."""
+        else the Polyak average's, else the last iterate's. A chosen policy that was never
+        scored (a carry trained by `train` or `run_chunk` alone, without `select`) is no choice:
+        the live policy acts."""
         if carry.chosen is not None:
-            gsp_state = carry.gsp.replace(params=carry.chosen.gsp_params) if use_gsp else carry.gsp
-            learner_state = carry.learner.replace(params=carry.chosen.params)
-            return carry.replace(learner=learner_state, gsp=gsp_state, policy_ema=None, chosen=None)
+            live = acting_carry(carry.replace(chosen=None))
+            scored = carry.chosen.score >= 0
+            pick = lambda chosen, own: jax.tree.map(  # noqa: E731
+                lambda c, o: jnp.where(scored, c, o), chosen, own
+            )
+            learner_state = live.learner.replace(
+                params=pick(carry.chosen.params, live.learner.params)
+            )
+            gsp_state = live.gsp
+            if use_gsp:
+                gsp_state = live.gsp.replace(params=pick(carry.chosen.gsp_params, live.gsp.params))
+            return live.replace(learner=learner_state, gsp=gsp_state)
         if carry.policy_ema is not None:
             learner_state = carry.learner.replace(params=carry.policy_ema)
             return carry.replace(learner=learner_state, policy_ema=None)

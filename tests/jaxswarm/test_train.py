@@ -394,3 +394,14 @@ def test_select_keeps_the_best_scoring_policy_and_the_greedy_policy_acts_with_it
     acting = trainer.policy(unbeaten)(obs, team)
     np.testing.assert_array_equal(acting, trainer.policy(as_own)(obs, team))
     assert not np.array_equal(acting, trainer.policy(unbeaten.replace(chosen=None))(obs, team))
+
+    # A carry that was never scored (trained without `select`, as a library user may) acts with
+    # its live policy, not with the initial params that fill `chosen` until the first choice.
+    unscored = five_ticks(start)
+    np.testing.assert_array_equal(
+        trainer.policy(unscored)(obs, team),
+        trainer.policy(unscored.replace(chosen=None))(obs, team),
+    )
+    assert not np.array_equal(
+        trainer.policy(unscored)(obs, team), trainer.policy(as_own)(obs, team)
+    )
