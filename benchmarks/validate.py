@@ -73,7 +73,7 @@ def _epsilon_rates(trainer, stacked, seeds, keys, epsilon):
     """{seed: success} of each seed's Q network acting epsilon-greedy (DQN and DDQN only)."""
     import dataclasses
 
-    from jaxswarm.eval import evaluate_policy
+    from jaxswarm.eval import fitted_policy
     from jaxswarm.train import make_train
 
     config = trainer.config
@@ -84,9 +84,12 @@ def _epsilon_rates(trainer, stacked, seeds, keys, epsilon):
     )
     noisy = make_train(dataclasses.replace(config, **{config.algo: acting}))
     params = noisy.env.check_params(config.env)
-    play = jax.jit(
-        jax.vmap(lambda c: evaluate_policy(noisy, c, noisy.env, params, keys, True).success)
-    )
+
+    def play_one(carry):
+        policy = fitted_policy(noisy, carry, noisy.env, stochastic=True)
+        return evaluation.outcomes(noisy.env, params, policy, keys, stochastic=True).success
+
+    play = jax.jit(jax.vmap(play_one))
     # The learner's step is past the decay, so its epsilon is `epsilon_end`.
     rates = np.asarray(jax.device_get(play(stacked))).mean(axis=-1)
     return {str(s): float(r) for s, r in zip(seeds, rates, strict=True)}

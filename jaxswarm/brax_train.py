@@ -214,10 +214,16 @@ def greedy_policy(env: BraxTransport, make_policy, params) -> evaluation.Policy:
 
 
 def evaluate_policy(env: BraxTransport, make_policy, params, keys) -> evaluation.EpisodeResult:
-    """Greedy episodes of the trained policy on the layouts of `keys` (the test protocol)."""
+    """Greedy episodes of the trained policy on the layouts of `keys`, with their paths."""
     policy = greedy_policy(env, make_policy, params)
-    run = jax.jit(lambda k: evaluation.evaluate(env.transport, env.params, policy, k))
-    return run(keys)
+    return evaluation.evaluate(env.transport, env.params, policy, keys)
+
+
+def score_policy(env: BraxTransport, make_policy, params, keys, count=None) -> evaluation.Outcome:
+    """Greedy success and length of the trained policy on the first `count` layouts of `keys`
+    (the test protocol, through the queue of episodes: `evaluation.outcomes`)."""
+    policy = greedy_policy(env, make_policy, params)
+    return evaluation.outcomes(env.transport, env.params, policy, keys, count=count)
 
 
 def progress_row(step, metrics, num_envs, start) -> dict:

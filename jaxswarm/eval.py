@@ -73,16 +73,15 @@ def settings_name(
     return "eval-" + "-".join(parts) + ".json"
 
 
-def evaluate_policy(trainer, carry, env, params, keys, stochastic=False):
-    """A trained carry's policy on `env` (any obstacles; any N for IC and GSP) -> EpisodeResult.
+def fitted_policy(trainer, carry, env, stochastic=False):
+    """A trained carry's greedy (or, if `stochastic`, exploring) policy, fitted to `env`'s swarm
+    size: any N for IC and GSP.
 
     IC's input does not depend on N. GSP's network reads the first N broadcasts it was trained
     on, padded with zeros when there are fewer robots (extra robots are not heard). GK's input
     has 4 (N - 1) values, so a GK policy runs only with the N it learned with.
     """
     import jax.numpy as jnp
-
-    from jaxswarm import evaluation
 
     config = trainer.config
     trained, num_robots = config.num_robots, env.num_robots
@@ -97,10 +96,16 @@ def evaluate_policy(trainer, carry, env, params, keys, stochastic=False):
 
     if stochastic:
         base = trainer.exploring_policy(carry)
-        policy = lambda key, obs, team: base(key, obs, fit(team))  # noqa: E731
-    else:
-        base = trainer.policy(carry)
-        policy = lambda obs, team: base(obs, fit(team))  # noqa: E731
+        return lambda key, obs, team: base(key, obs, fit(team))
+    base = trainer.policy(carry)
+    return lambda obs, team: base(obs, fit(team))
+
+
+def evaluate_policy(trainer, carry, env, params, keys, stochastic=False):
+    """`fitted_policy`'s episodes on the layouts of `keys` -> EpisodeResult, with paths."""
+    from jaxswarm import evaluation
+
+    policy = fitted_policy(trainer, carry, env, stochastic)
     return evaluation.evaluate(env, params, policy, keys, stochastic)
 
 
@@ -137,9 +142,13 @@ def run(args) -> dict:
         raise UsageError(
             f"--robots {robots}: a GK policy runs only with {config.num_robots} robots"
         )
-    score = jax.jit(
-        lambda c: evaluate_policy(trainer, c, env, params, keys, args.stochastic).success
-    )
+
+    @jax.jit
+    def score(carry):
+        """(episodes,) bool: scores only, so the queue of episodes, not the paths."""
+        policy = fitted_policy(trainer, carry, env, args.stochastic)
+        return evaluation.outcomes(env, params, policy, keys, args.stochastic).success
+
     per_seed = [
         float(np.mean(jax.device_get(score(jax.tree.map(lambda x, i=i: x[i], stacked)))))
         for i in range(len(seeds))

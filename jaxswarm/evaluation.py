@@ -194,17 +194,18 @@ def outcomes(
     max_steps = int(params.max_steps)
     acting_keys = jax.vmap(lambda k: jax.random.fold_in(k, 0xAC7))(keys)
 
+    def layout(episode):
+        """(slots,) index into `keys` of each slot's episode: idle slots replay the last one."""
+        return jnp.minimum(episode, num_episodes - 1)
+
     def begin(episode):
         """The first observation, state and team of each slot's episode (slots,)."""
-        key = keys[jnp.minimum(episode, num_episodes - 1)]  # idle slots replay the last
-        obs, state = jax.vmap(lambda k: env.reset(k, params))(key)
+        obs, state = jax.vmap(lambda k: env.reset(k, params))(keys[layout(episode)])
         return obs, state, jax.vmap(lambda s: env.team_view(s, params))(state)
 
     def act(episode, t, obs, team):
         if stochastic:
-            key = jax.vmap(jax.random.fold_in)(
-                acting_keys[jnp.minimum(episode, num_episodes - 1)], t
-            )
+            key = jax.vmap(jax.random.fold_in)(acting_keys[layout(episode)], t)
             return jax.vmap(policy)(key, obs, team)
         return jax.vmap(policy)(obs, team)
 

@@ -15,6 +15,7 @@ trajectories.png and checkpoints/.
 
 import argparse
 import datetime
+import functools
 import json
 import os
 import sys
@@ -58,6 +59,12 @@ def _first_nonfinite_tick(trainer, carries, ticks):
                 if not np.isfinite(float(value)):
                     return int(c.tick), name, index, float(value)
     raise AssertionError("the replayed chunk has no non-finite loss")  # not a user's mistake
+
+
+# A checkpoint of the default run's carry is about 30 MB, and writing it cost 1.2 s a chunk on a
+# slow day, over 10% of a 3 s chunk on a fast one. Saving at most every 30 s loses at most that
+# much training to a crash; a resumed run is exact from any checkpoint.
+CHECKPOINT_EVERY_S = 30.0
 
 
 def build_parser():
@@ -109,6 +116,14 @@ def build_parser():
     )
     parser.add_argument("--num-processes", type=int, default=1, help="with --coordinator")
     parser.add_argument("--process-id", type=int, default=0, help="with --coordinator")
+    parser.add_argument(
+        "--checkpoint-every",
+        type=float,
+        default=CHECKPOINT_EVERY_S,
+        metavar="SECONDS",
+        help=f"save a checkpoint after the first chunk that ends this long after the last one "
+        f"({CHECKPOINT_EVERY_S:g}; 0: every chunk; the end of training is always saved)",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
 
@@ -127,6 +142,10 @@ def _check_run_args(args):
         raise UsageError(f"--eval-episodes {args.eval_episodes} is out of range; allowed >= 1")
     if args.eval_large < 0:
         raise UsageError(f"--eval-large {args.eval_large} is out of range; allowed >= 0")
+    if not args.checkpoint_every >= 0:  # NaN too
+        raise UsageError(
+            f"--checkpoint-every {args.checkpoint_every} is out of range; allowed >= 0 seconds"
+        )
 
 
 def _config_fields(args, fields):
@@ -303,7 +322,8 @@ def run_brax(args, out):
     test_keys = evaluation.test_keys(args.eval_episodes)
     large_keys = evaluation.layout_keys(evaluation.TEST_1000, args.eval_large or None)
     metrics_path = os.path.join(out, "metrics.jsonl")
-    rows, per_seed, per_seed_1000, results = [], [], [], []
+    capacity = max(args.eval_episodes, args.eval_large)
+    rows, per_seed, per_seed_1000 = [], [], []
     start = time.time()
     total = config.total_ticks * len(seeds)
     for index, seed in enumerate(seeds):
@@ -324,18 +344,27 @@ def run_brax(args, out):
             sys.stderr.write(f"compiling brax's trainer for seed {seed}...\n")
         make_policy, params, _ = brax_train.train(config, seed, progress_fn)
         brax_train.save_policy(os.path.join(out, "policies", f"seed_{seed}"), params)
-        result = jax.device_get(brax_train.evaluate_policy(env, make_policy, params, test_keys))
-        per_seed.append(float(np.mean(result.success)))
-        results.append(result)
+        # The test and the 1000 layouts share one compile (evaluation.padded).
+        score = jax.jit(functools.partial(brax_train.score_policy, env, make_policy))
+
+        def success_rate(keys, params=params, score=score):
+            outcome = score(params, evaluation.padded(keys, capacity), keys.shape[0])
+            return float(np.mean(jax.device_get(outcome.success)[: keys.shape[0]]))
+
+        per_seed.append(success_rate(test_keys))
         if args.eval_large:
-            large = brax_train.evaluate_policy(env, make_policy, params, large_keys)
-            per_seed_1000.append(float(np.mean(jax.device_get(large.success))))
+            per_seed_1000.append(success_rate(large_keys))
+        if index == 0:  # the trajectories picture: its first episodes, with their paths
+            draw = jax.jit(functools.partial(brax_train.evaluate_policy, env, make_policy))
+            first_paths = jax.device_get(draw(params, test_keys[: plots.TRAJECTORIES_DRAWN]))
     train_wall_s = time.time() - start
     if not args.no_progress:
         sys.stderr.write("\n")
 
     mean, low, high = evaluation.success_interval(per_seed)
-    scripted_rate, _ = evaluate_scripted(env.transport, config.env, args.eval_episodes)
+    scripted_rate, _ = evaluate_scripted(
+        env.transport, config.env, args.eval_episodes, capacity=capacity
+    )
     report = {
         "success_rate": mean,
         "ci95": [low, high],
@@ -358,14 +387,14 @@ def run_brax(args, out):
             ci95_1000=[low_1000, high_1000],
             per_seed_1000=dict(zip(map(str, seeds), per_seed_1000, strict=True)),
             scripted_success_rate_1000=evaluate_scripted(
-                env.transport, config.env, keys=large_keys
+                env.transport, config.env, keys=large_keys, capacity=capacity
             )[0],
         )
     files.write_json_atomically(os.path.join(out, "eval.json"), report)
     plots.save_learning_curve(os.path.join(out, "learning_curve.png"), rows, title=name)
     layouts = jax.vmap(lambda k: env.transport.reset(k, config.env)[1].layout)(test_keys)
     plots.save_trajectories(
-        os.path.join(out, "trajectories.png"), results[0], layouts, config.env,
+        os.path.join(out, "trajectories.png"), first_paths, layouts, config.env,
         title=f"{name}, seed {seeds[0]}",
     )  # fmt: skip
     print(
@@ -473,12 +502,12 @@ def run_training(args, out):
         outcome = score(acting, evaluation.padded(keys, capacity), keys.shape[0])
         return np.asarray(jax.device_get(outcome.success))[: keys.shape[0]]
 
-    selection_keys = evaluation.layout_keys(evaluation.SELECTION, config.select_layouts)
     keep = jax.jit(trainer.keep)
 
     def select(carry):
-        """Trainer.select, its scoring through the shared evaluation."""
-        selection_score = np.mean(successes(carry, selection_keys, live=True), dtype=np.float32)
+        """Trainer.select in its two halves: the score from the shared evaluation, then keep."""
+        success = successes(carry, trainer.selection_keys, live=True)
+        selection_score = np.mean(success, dtype=np.float32)
         return keep(carry, selection_score), selection_score
 
     if args.shard_envs:
@@ -510,6 +539,7 @@ def run_training(args, out):
             raise UsageError(f"--resume: {error}") from None
     done = int(carries[0].tick)
     _drop_rows_after(metrics_path, done)
+    saved_tick, saved_at = done, time.time()  # the newest checkpoint (none yet at tick 0)
     total = config.total_ticks
     print(
         f"training {config.algo.upper()}-{config.method.upper()} on obstacles "
@@ -530,7 +560,6 @@ def run_training(args, out):
             else jax.jit(lambda c, n=ticks: trainer.run_chunk(c, n))
         )
         chunk_start = time.time()
-        chunk_first_tick = done
         carries = [step_fn(c) for c in carries]
         # Per-seed sums stacked on a leading seed axis.
         stats = jax.tree.map(lambda *x: np.stack(x), *jax.device_get([c.stats for c in carries]))
@@ -558,15 +587,16 @@ def run_training(args, out):
             record["eval_per_seed"] = rates
         losses = [record["loss"], record["gsp_mse"]]
         if not all(np.isfinite(losses)):
-            # Nothing of this chunk is kept: the last checkpoint stays the newest.
-            if chunk_first_tick:  # the chunk again from its start, one tick at a time
-                again = checkpoint.restore(ckpt_dir, [init(jax.random.key(s)) for s in seeds])
-            else:
-                again = [init(jax.random.key(s)) for s in seeds]
-            tick, name, index, value = _first_nonfinite_tick(trainer, again, ticks)
+            # Nothing after the newest checkpoint is kept; from it (or from the start), one
+            # tick at a time, the replay finds the tick.
+            _drop_rows_after(metrics_path, saved_tick)
+            again = [init(jax.random.key(s)) for s in seeds]
+            if saved_tick:
+                again = checkpoint.restore(ckpt_dir, again)
+            tick, name, index, value = _first_nonfinite_tick(trainer, again, done - saved_tick)
             kept = (
-                f"the last good checkpoint (tick {chunk_first_tick}) is kept in {ckpt_dir}"
-                if chunk_first_tick
+                f"the last good checkpoint (tick {saved_tick}) is kept in {ckpt_dir}"
+                if saved_tick
                 else "there was no checkpoint yet"
             )
             raise NonFiniteLoss(
@@ -580,7 +610,9 @@ def run_training(args, out):
             record["chosen_tick_per_seed"] = [int(c.chosen.tick) for c in carries]
         rows.append(record)
         files.write_lines_atomically(metrics_path, rows)
-        checkpoint.save(ckpt_dir, done, carries)
+        if done >= total or time.time() - saved_at >= args.checkpoint_every:
+            checkpoint.save(ckpt_dir, done, carries)
+            saved_tick, saved_at = done, time.time()
         if not args.no_progress:
             _progress(done, start_done, total, start, _recent_line(rows, record))
     if not args.no_progress:

@@ -111,6 +111,7 @@ class Trainer(NamedTuple):
     # (select_every > 0); `keep` is its second half, for a caller that scores by itself
     select: callable
     keep: callable  # (carry, score ()) -> carry
+    selection_keys: jax.Array  # (config.select_layouts,) the layouts `select` scores on
     # carry -> evaluation.StochasticPolicy: acting as in training, with exploration noise
     exploring_policy: callable
     env: CollectiveTransport
@@ -442,6 +443,7 @@ def make_train(config: TrainConfig) -> Trainer:
         score,
         select,
         keep,
+        selection_keys,
         exploring_policy,
         env,
         config,

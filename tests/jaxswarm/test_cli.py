@@ -30,6 +30,8 @@ from .test_train import leaves_equal
         (["--set", "td3.nope=1"], "nope"),
         (["--preset", "slow"], "preset"),
         (["--eval-large", "-1"], "eval-large"),
+        (["--checkpoint-every", "-1"], "--checkpoint-every -1.0 is out of range"),
+        (["--checkpoint-every", "nan"], "--checkpoint-every nan is out of range"),
         (["--steps", "10000000000"], "int32 counters hold; allowed at most 67108863"),
     ],
 )
@@ -59,22 +61,29 @@ def test_resume_refuses_a_flag_that_would_change_the_run(tmp_path, capsys):
     assert "--steps, --set would change it" in err and len(err.splitlines()) == 1
 
 
+@pytest.mark.parametrize("every_s", ["0", "1e6"])
 def test_a_non_finite_loss_stops_the_run_naming_the_tick_and_keeping_the_checkpoint(
-    tmp_path, capsys
+    tmp_path, capsys, every_s
 ):
     out = tmp_path / "run"
     # An absurd learning rate: the first updates (after tick 150) blow the Q network up.
     argv = ["--algo", "dqn", "--method", "ic", "--steps", "300", "--envs", "2",
             "--set", "chunk_ticks=100", "--set", "dqn.lr=1e30", "--set", "learning_starts=150",
             "--set", "dqn.batch_size=16", "--set", "dqn.hidden=[16, 16]", "--eval-large", "0",
-            "--no-progress", "--out", str(out)]  # fmt: skip
+            "--checkpoint-every", every_s, "--no-progress", "--out", str(out)]  # fmt: skip
     assert main(argv) == 3
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1
+    # Found by replaying from the newest checkpoint: after the first chunk, or with a long
+    # interval none at all, so from the start.
     assert "the TD loss of seed 0 became nan at tick 152" in err
-    assert "last good checkpoint (tick 100)" in err
-    assert os.listdir(out / "checkpoints") == ["100"]
-    assert [json.loads(line)["tick"] for line in open(out / "metrics.jsonl")] == [100]
+    saved = ["100"] if every_s == "0" else []
+    assert ("last good checkpoint (tick 100)" if saved else "there was no checkpoint yet") in err
+    folder = out / "checkpoints"
+    assert (sorted(os.listdir(folder)) if folder.exists() else []) == saved
+    # metrics.jsonl ends where the checkpoint does: a resumed run logs no chunk twice
+    ticks = [json.loads(line)["tick"] for line in open(out / "metrics.jsonl")]
+    assert ticks == [int(tick) for tick in saved]
     assert not (out / "eval.json").exists()
 
 
@@ -109,7 +118,7 @@ KILLABLE = [
     "--set", "learning_starts=5", "--set", "ddqn.batch_size=32", "--set", "ddqn.buffer_size=5000",
     "--set", "ddqn.hidden=[32, 32]", "--set", "gsp.hidden=[8, 8]", "--set", "gsp.batch_size=8",
     "--set", "gsp.buffer_size=1000", "--set", "select_every=2", "--set", "select_layouts=3",
-    "--eval-episodes", "3", "--eval-large", "4", "--no-progress",
+    "--eval-episodes", "3", "--eval-large", "4", "--checkpoint-every", "0", "--no-progress",
 ]  # fmt: skip
 CHUNKS = 12
 
