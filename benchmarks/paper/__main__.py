@@ -12,7 +12,7 @@ from benchmarks.paper.cells import (
     grid,
     select,
 )
-from benchmarks.paper.records import ROOT, fmt, is_done, load_results
+from benchmarks.paper.records import ROOT, fmt, is_done, load_results, pace
 from benchmarks.paper.report import write_report
 from benchmarks.paper.running import run_cell
 
@@ -65,6 +65,13 @@ def main(argv=None):
             f"2-core machine ({whole / 3600:.1f} h for all {len(every)})",
             flush=True,
         )
+        counted, ratio = pace(load_results(args.root), every)
+        if ratio is not None and args.ticks is None and args.seeds is None:
+            print(
+                f"the {counted} cells run so far took {ratio:.1f}x their estimates: at that pace "
+                f"{total * ratio / 3600:.1f} h",
+                flush=True,
+            )
         for c in todo:
             print(
                 f"  {c['name']}: {c['preset']} preset, {cell_ticks(c, args.ticks)} ticks x "

@@ -99,6 +99,18 @@ def load_results(root=ROOT):
     return results
 
 
+def pace(results, cells_run):
+    """Measured training seconds of the cells of `cells_run` that have a record, over their
+    estimates (cells.estimate_seconds): -> (cells counted, ratio), ratio None when none has run.
+    The measured time includes the selection scorings and the final evaluations, which the
+    estimate leaves out, and the machine's speed has varied about 3x between days."""
+    done = [c for c in cells_run if "train_wall_s" in results.get(c["name"], {})]
+    if not done:
+        return 0, None
+    measured = sum(results[c["name"]]["train_wall_s"] for c in done)
+    return len(done), measured / sum(cells.estimate_seconds(c) for c in done)
+
+
 def fmt(record, layouts=""):
     """ "mean [low, high]" in percent on a layout set ("" the 100 test layouts, whole points;
     "_1000" the 1000-layout set, one decimal), or why there is no number."""

@@ -40,6 +40,7 @@ from benchmarks.paper.records import (
     SUPERSEDED_WHY,
     fmt,
     load_results,
+    pace,
     scripted_rates,
 )
 from benchmarks.paper.running import from_scratch_command
@@ -59,17 +60,34 @@ def _budget_lines(results):
     estimate = sum(estimate_seconds(c) for c in every) / 3600
     hours = sum(r["train_wall_s"] for r in results.values()) / 3600
     done = sum(c["name"] in results for c in every)
+    return (
+        [
+            f"Budget: the {GRID_PRESET} preset (the CLI's default) with {GRID_SEEDS} seeds a cell and",
+            "training ticks of 32 environments per seed by algorithm ("
+            + ", ".join(f"{a.upper()} {_spaced(t)}" for a, t in GRID_TICKS.items())
+            + "); the",
+            f"paper-budget cells train the paper's preset for {_spaced(PAPER_BUDGET_TICKS)} ticks of "
+            "one environment.",
+            f"Estimated {estimate:.1f} h of the 2-core machine for all {len(every)} cells "
+            "(`python -m benchmarks.paper --list`);",
+            f"{done} of them have been run, {hours:.1f} h of training in all.",
+        ]
+        + _pace_lines(results, every)
+        + [""]
+    )
+
+
+def _pace_lines(results, every):
+    """The estimate against what the cells run so far took."""
+    counted, ratio = pace(results, every)
+    if ratio is None:
+        return []
+    remaining = [c for c in every if "train_wall_s" not in results.get(c["name"], {})]
+    left = sum(estimate_seconds(c) for c in remaining) * ratio / 3600
     return [
-        f"Budget: the {GRID_PRESET} preset (the CLI's default) with {GRID_SEEDS} seeds a cell and",
-        "training ticks of 32 environments per seed by algorithm ("
-        + ", ".join(f"{a.upper()} {_spaced(t)}" for a, t in GRID_TICKS.items())
-        + "); the",
-        f"paper-budget cells train the paper's preset for {_spaced(PAPER_BUDGET_TICKS)} ticks of "
-        "one environment.",
-        f"Estimated {estimate:.1f} h of the 2-core machine for all {len(every)} cells "
-        "(`python -m benchmarks.paper --list`);",
-        f"{done} of them have been run, {hours:.1f} h of training in all.",
-        "",
+        f"Those {counted} took {ratio:.1f} times their estimate (training, selection and",
+        "evaluations, measured on a machine whose speed varied about 3x between days); at that",
+        f"pace the other {len(remaining)} cells need {left:.1f} h.",
     ]
 
 

@@ -71,6 +71,11 @@ CHOSEN_FIELDS = (
 )
 
 
+# A 5-seed cell's checkpoint took about 6 s to write, after every 40-50 s chunk: 200 s of a 35
+# min DQN cell. Every 2 minutes, a crash costs at most that much training.
+CHECKPOINT_EVERY_S = 120
+
+
 def run_cell(c, root=ROOT, runner=None, ticks=None, seeds=None):
     """Trains and evaluates one cell, then writes its JSON. `runner` is jaxswarm.run.main;
     `ticks` and `seeds` override the cell's own (a scratch grid's, or a test's)."""
@@ -83,6 +88,8 @@ def run_cell(c, root=ROOT, runner=None, ticks=None, seeds=None):
         argv = ["--out", out, "--resume", "--no-progress"]
     else:
         argv = cell_argv(c, cell_ticks(c, ticks), cell_seeds(c, seeds), out)
+    # Not part of the cell's command: when checkpoints are written changes no result.
+    argv += ["--checkpoint-every", str(CHECKPOINT_EVERY_S)]
     start = time.time()
     code = runner(argv)
     if code != 0:

@@ -77,6 +77,18 @@ def test_finished_cells_are_skipped_and_half_written_ones_redone(tmp_path):
     assert "--resume" in calls[1]
     assert "--resume" not in records.load_results(root)[c["name"]]["command"]
     assert records.is_done(c, root)
+    # checkpoints every 2 minutes, fresh or resumed; not part of the command that makes the cell
+    for argv in calls:
+        assert argv[argv.index("--checkpoint-every") + 1] == str(running.CHECKPOINT_EVERY_S)
+    assert "--checkpoint-every" not in records.load_results(root)[c["name"]]["command"]
+
+
+def test_the_pace_compares_the_cells_run_with_their_estimates():
+    first, second = cells.grid()[:2]
+    results = {first["name"]: {"train_wall_s": 3 * cells.estimate_seconds(first)}}
+    counted, ratio = records.pace(results, [first, second])
+    assert counted == 1 and ratio == pytest.approx(3.0)
+    assert records.pace({}, [first]) == (0, None)
 
 
 def test_a_cell_that_chose_its_policies_records_which_and_the_last_iterates(tmp_path):
