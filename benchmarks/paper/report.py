@@ -60,21 +60,17 @@ def _budget_lines(results):
     estimate = sum(estimate_seconds(c) for c in every) / 3600
     hours = sum(r["train_wall_s"] for r in results.values()) / 3600
     done = sum(c["name"] in results for c in every)
-    return (
-        [
-            f"Budget: the {GRID_PRESET} preset (the CLI's default) with {GRID_SEEDS} seeds a cell and",
-            "training ticks of 32 environments per seed by algorithm ("
-            + ", ".join(f"{a.upper()} {_spaced(t)}" for a, t in GRID_TICKS.items())
-            + "); the",
-            f"paper-budget cells train the paper's preset for {_spaced(PAPER_BUDGET_TICKS)} ticks of "
-            "one environment.",
-            f"Estimated {estimate:.1f} h of the 2-core machine for all {len(every)} cells "
-            "(`python -m benchmarks.paper --list`);",
-            f"{done} of them have been run, {hours:.1f} h of training in all.",
-        ]
-        + _pace_lines(results, every)
-        + [""]
-    )
+    ticks = ", ".join(f"{a.upper()} {_spaced(t)}" for a, t in GRID_TICKS.items())
+    lines = [
+        f"Budget: the {GRID_PRESET} preset (the CLI's default) with {GRID_SEEDS} seeds a cell and",
+        f"training ticks of 32 environments per seed by algorithm ({ticks}); the",
+        f"paper-budget cells train the paper's preset for {_spaced(PAPER_BUDGET_TICKS)} ticks of "
+        "one environment.",
+        f"Estimated {estimate:.1f} h of the 2-core machine for all {len(every)} cells "
+        "(`python -m benchmarks.paper --list`);",
+        f"{done} of them have been run, {hours:.1f} h of training in all.",
+    ]
+    return lines + _pace_lines(results, every) + [""]
 
 
 def _pace_lines(results, every):
