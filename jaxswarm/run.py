@@ -587,13 +587,16 @@ def run_training(args, out):
             record["eval_per_seed"] = rates
         losses = [record["loss"], record["gsp_mse"]]
         if not all(np.isfinite(losses)):
-            # Nothing after the newest checkpoint is kept; from it (or from the start), one
-            # tick at a time, the replay finds the tick.
+            # Nothing after the newest checkpoint is kept. From it (or from the start), the
+            # chunks whose losses were finite run again whole, exactly as they ran; this chunk
+            # then runs one tick at a time to find the tick.
             _drop_rows_after(metrics_path, saved_tick)
             again = [init(jax.random.key(s)) for s in seeds]
             if saved_tick:
                 again = checkpoint.restore(ckpt_dir, again)
-            tick, name, index, value = _first_nonfinite_tick(trainer, again, done - saved_tick)
+            for _ in range((done - ticks - saved_tick) // chunk_ticks):
+                again = [run_chunk(c) for c in again]
+            tick, name, index, value = _first_nonfinite_tick(trainer, again, ticks)
             kept = (
                 f"the last good checkpoint (tick {saved_tick}) is kept in {ckpt_dir}"
                 if saved_tick
