@@ -16,6 +16,7 @@ from jaxswarm.run import main
 from tests.drawing import TRAJECTORY_COLOUR, assert_drawn
 
 from .test_train import leaves_equal
+from .tiny_runs import run_tiny
 
 
 @pytest.mark.parametrize(
@@ -183,18 +184,18 @@ def test_a_run_writes_its_outputs(reference):
     assert all(np.isfinite(row["loss"]) and row["loss"] > 0 for row in rows[1:])
 
 
-def test_seed_i_of_a_batch_is_seed_i_alone_in_another_process(reference, tmp_path):
-    batch = str(tmp_path / "batch")
-    proc = subprocess.run(
-        _cli(*KILLABLE, "--seeds", "2", "--out", batch), capture_output=True, text=True
-    )
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    alone, together = _seed_carry(reference, 0), _seed_carry(batch, 1)
-    assert leaves_equal(alone.learner.params, together.learner.params)
-    assert leaves_equal(alone, together)
-    assert _eval(batch)["per_seed"]["1"] == _eval(reference)["per_seed"]["1"]
+def test_seed_i_of_a_batch_is_seed_i_alone_in_another_process(tiny_run_alone, tmp_path):
+    alone = str(tmp_path / "alone")
+    run_tiny(alone, extra=["--seed", "1", "--seeds", "1"])  # the last --seeds counts
+    batch = tiny_run_alone  # seeds 0, 1 and 2, one after another in one process
+    assert leaves_equal(_seed_carry(alone, 0).learner.params, _seed_carry(batch, 1).learner.params)
+    assert leaves_equal(_seed_carry(alone, 0), _seed_carry(batch, 1))
+    assert _eval(alone)["per_seed"]["1"] == _eval(batch)["per_seed"]["1"]
+    assert _eval(alone)["chosen_tick"]["1"] == _eval(batch)["chosen_tick"]["1"]
     # and seed 0 of the batch is another run
-    assert not leaves_equal(_seed_carry(batch, 0).learner.params, alone.learner.params)
+    assert not leaves_equal(
+        _seed_carry(batch, 0).learner.params, _seed_carry(alone, 0).learner.params
+    )
 
 
 def test_killed_run_resumes_to_the_uninterrupted_result(reference, tmp_path):

@@ -4,8 +4,6 @@ With --shard-envs a seed's environments are split over the devices instead: the 
 replay buffer and the environments stay bit-identical; only the logged reward sums, reduced
 across the devices in another order, may differ (within 1e-5 relative)."""
 
-import json
-import os
 import subprocess
 import sys
 
@@ -15,43 +13,27 @@ import numpy as np
 from jaxswarm import devices
 from jaxswarm.analysis import load_run
 
-TINY_RUN = [
-    "--algo", "dqn", "--method", "gsp", "--steps", "40", "--envs", "2", "--seeds", "3",
-    "--set", "env.max_steps=60", "--set", "learning_starts=5", "--set", "dqn.batch_size=16",
-    "--set", "dqn.hidden=[16, 16]", "--set", "chunk_ticks=20", "--eval-episodes", "4",
-    "--eval-large", "0", "--no-progress",
-]  # fmt: skip
+from .tiny_runs import TINY_RUN, read_tiny, run_tiny, with_devices
 
 
-def _run(out, device_count, argv=TINY_RUN):
-    env = dict(os.environ, XLA_FLAGS=f"--xla_force_host_platform_device_count={device_count}")
-    subprocess.run([sys.executable, "-m", "jaxswarm.run", *argv, "--out", out], env=env, check=True)
-    with open(os.path.join(out, "eval.json")) as f:
-        report = json.load(f)
-    with open(os.path.join(out, "metrics.jsonl")) as f:
-        rows = [json.loads(line) for line in f]
-    return report, [(r["tick"], r["loss"], r["train_success"], r["mean_reward"]) for r in rows]
-
-
-def test_seeds_on_two_devices_equal_seeds_on_one(tmp_path):
-    one, one_rows = _run(str(tmp_path / "one"), 1)
-    two, two_rows = _run(str(tmp_path / "two"), 2)
+def test_seeds_on_two_devices_equal_seeds_on_one(tiny_run_alone, tmp_path):
+    one, one_rows = read_tiny(tiny_run_alone)
+    two, two_rows = run_tiny(str(tmp_path / "two"), 2)
     assert one["num_devices"] == 1 and two["num_devices"] == 2
     assert two["per_seed"] == one["per_seed"]
     assert two_rows == one_rows  # every chunk's summed losses, to the last bit
 
 
-def test_a_seeds_environments_split_over_two_devices_learn_exactly_as_on_one(tmp_path):
-    argv = list(TINY_RUN)
-    argv[argv.index("--seeds") + 1] = "2"
-    argv[argv.index("--envs") + 1] = "4"
-    one, one_rows = _run(str(tmp_path / "one"), 1, argv)
-    two, two_rows = _run(str(tmp_path / "two"), 2, argv + ["--shard-envs"])
+def test_a_seeds_environments_split_over_two_devices_learn_exactly_as_on_one(
+    tiny_run_alone, tmp_path
+):
+    one, one_rows = read_tiny(tiny_run_alone)
+    two, two_rows = run_tiny(str(tmp_path / "two"), 2, ["--shard-envs"])
     assert one["num_devices"] == 1 and two["num_devices"] == 2
     assert two["per_seed"] == one["per_seed"]
     assert [r[:3] for r in two_rows] == [r[:3] for r in one_rows]
     np.testing.assert_allclose([r[3] for r in two_rows], [r[3] for r in one_rows], rtol=1e-5)
-    _, carry_one, _ = load_run(str(tmp_path / "one"))
+    _, carry_one, _ = load_run(tiny_run_alone)
     _, carry_two, _ = load_run(str(tmp_path / "two"))
     for part in ("learner", "replay", "env_state", "obs"):
         leaves = zip(
@@ -64,7 +46,7 @@ def test_a_seeds_environments_split_over_two_devices_learn_exactly_as_on_one(tmp
 
 
 def test_shard_envs_needs_a_multiple_of_the_devices(tmp_path):
-    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2")
+    env = with_devices(2)
     argv = [*TINY_RUN, "--shard-envs", "--envs", "3", "--out", str(tmp_path / "run")]
     done = subprocess.run([sys.executable, "-m", "jaxswarm.run", *argv], env=env,
                           capture_output=True, text=True)  # fmt: skip

@@ -12,7 +12,7 @@ import numpy as np
 from jaxswarm import distributed
 from jaxswarm.analysis import load_run
 
-from .test_devices import TINY_RUN  # 3 seeds: blocks of 2 and 1 over two processes
+from .tiny_runs import TINY_RUN
 
 
 def _free_port():
@@ -28,10 +28,9 @@ def test_seed_blocks_cover_the_seeds_once_each():
     assert seeds == list(range(10, 15))
 
 
-def test_two_processes_train_each_seed_exactly_as_one_process(tmp_path):
-    one, two = str(tmp_path / "one"), str(tmp_path / "two")
+def test_two_processes_train_each_seed_exactly_as_one_process(tiny_run_alone, tmp_path):
+    one, two = tiny_run_alone, str(tmp_path / "two")
     run = [sys.executable, "-m", "jaxswarm.run", *TINY_RUN]
-    subprocess.run([*run, "--out", one], check=True)
     flags = ["--out", two, "--coordinator", f"127.0.0.1:{_free_port()}", "--num-processes", "2"]
     processes = [
         subprocess.Popen([*run, *flags, "--process-id", str(i)], stdout=subprocess.PIPE, text=True)
