@@ -6,12 +6,14 @@ subprocesses); the cache turns the repeats into loads. It lives in a fresh folde
 so nothing carries over between runs.
 
 Compiling, not running, is most of the default tier's time: its programs are small and run for a
-few ticks. So the default tier asks XLA for its quickest backend compile (LLVM at -O0), which
-cuts a tiny run's compile time about threefold while its chunks run as fast (benchmarks/README.md
-has the figures). The numbers it computes differ from an optimised build's in their last bits,
-which no test depends on: every bit-identity the tests check (resume, seeds alone and batched,
-devices, processes) compares two programs compiled alike. The slow tier (`-m slow`: learning
-runs, where running dominates) and any XLA_FLAGS that already choose a level keep XLA's default.
+few ticks. So the default tier asks XLA for its quickest backend compile (LLVM at -O0). For the
+device tests' tiny run that cuts the compile of its three main programs from 36 s to 23 s, and
+its 20-tick chunk runs in 0.17 s instead of 0.13 (`python -m benchmarks.compile_time`,
+benchmarks/README.md). The numbers it computes differ from an optimised build's in their last
+bits, which no test depends on: every bit-identity the tests check (resume, seeds alone and
+batched, devices, processes) compares two programs compiled alike. The slow tier (`-m slow`:
+learning runs, where running dominates) and any XLA_FLAGS that already choose a level keep XLA's
+default.
 """
 
 import os

@@ -17,13 +17,13 @@ def test_a_level_replaces_the_inherited_one_and_default_sets_none():
     ]
 
 
-def test_the_tiny_run_at_level_0_records_its_compiles_and_a_chunk(tmp_path):
-    out = tmp_path / "compile_time.jsonl"
-    compile_time.main(["--runs", "tiny", "--levels", "0", "--repeats", "1", "--out", str(out)])
-    (record,) = [json.loads(line) for line in out.read_text().splitlines()]
-    assert record["run"] == "tiny" and record["level"] == "0"
-    assert record["xla_flags"].split().count("--xla_backend_optimization_level=0") == 1
+def test_a_child_records_the_tiny_runs_compiles_and_a_chunk(capsys):
+    # The child's side, in this process (the session's own flags, at -O0): what each level's
+    # fresh process prints for the parent to emit.
+    compile_time.main(["--child", "tiny", "--repeats", "1"])
+    record = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert sorted(record["compile_s"]) == ["chunk", "init", "score"]
     assert all(seconds > 0 for seconds in record["compile_s"].values())
+    assert record["compile_total_s"] == sum(record["compile_s"].values())
     assert record["chunk_ticks"] == 20 and record["chunk_s"] > 0
     assert math.isfinite(record["loss_after_two_chunks"]) and record["loss_after_two_chunks"] > 0

@@ -1,4 +1,4 @@
-"""Seeds spread over devices train exactly as on one: `python -m jaxswarm.run --seeds 2` on a
+"""Seeds spread over devices train exactly as on one: `python -m jaxswarm.run --seeds 3` on a
 CPU split into 2 devices gives bit-identical per-seed results, and eval.json says 2 devices.
 With --shard-envs a seed's environments are split over the devices instead: the learner, the
 replay buffer and the environments stay bit-identical; only the logged reward sums, reduced
