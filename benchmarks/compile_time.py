@@ -6,10 +6,11 @@ The default test tier compiles with `--xla_backend_optimization_level=0` (tests/
 because its programs are small and run for a few ticks: compiling is most of its time. This
 measures what that buys and what it costs. For each run (`tiny`: the device tests' tiny run,
 tests/jaxswarm/tiny_runs.py; `default`: `python -m jaxswarm.run` with no arguments) and each
-level, in a fresh process (XLA reads its flags once), it records the compile seconds of the
-run's three main programs (init, one training chunk, the evaluation's score on the test layouts)
-and the steady-state seconds of a chunk (best of `--repeats`). `loss` is the chunk's summed TD
-loss after two chunks, so the records show whether the two levels compute the same numbers.
+level, in a fresh process (XLA reads its flags once), it records the seconds to trace, lower and
+compile the run's three main programs (init, one training chunk, the evaluation's score on the
+test layouts) and the steady-state seconds of a chunk (best of `--repeats`).
+`loss_after_two_chunks` is the second chunk's summed TD loss, so the records show whether the two
+levels compute the same numbers.
 """
 
 import argparse
