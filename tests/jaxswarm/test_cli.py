@@ -188,14 +188,13 @@ def test_seed_i_of_a_batch_is_seed_i_alone_in_another_process(tiny_run_alone, tm
     alone = str(tmp_path / "alone")
     run_tiny(alone, extra=["--seed", "1", "--seeds", "1"])  # the last --seeds counts
     batch = tiny_run_alone  # seeds 0, 1 and 2, one after another in one process
-    assert leaves_equal(_seed_carry(alone, 0).learner.params, _seed_carry(batch, 1).learner.params)
-    assert leaves_equal(_seed_carry(alone, 0), _seed_carry(batch, 1))
+    alone_carry, batch_carry = _seed_carry(alone, 0), _seed_carry(batch, 1)
+    assert leaves_equal(alone_carry.learner.params, batch_carry.learner.params)
+    assert leaves_equal(alone_carry, batch_carry)
     assert _eval(alone)["per_seed"]["1"] == _eval(batch)["per_seed"]["1"]
     assert _eval(alone)["chosen_tick"]["1"] == _eval(batch)["chosen_tick"]["1"]
     # and seed 0 of the batch is another run
-    assert not leaves_equal(
-        _seed_carry(batch, 0).learner.params, _seed_carry(alone, 0).learner.params
-    )
+    assert not leaves_equal(_seed_carry(batch, 0).learner.params, alone_carry.learner.params)
 
 
 def test_killed_run_resumes_to_the_uninterrupted_result(reference, tmp_path):
