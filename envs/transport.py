@@ -33,6 +33,7 @@ from jaxswarm.envs import geometry as geo
 
 OBSTACLES = ("0", "2", "4", "gate")
 REWARDS = ("paper", "progress", "push")
+PROGRESS_ROUTES = ("straight", "gate_opening")
 PROXIMITY_REDUCTIONS = ("mean", "sum")
 NUM_ACTIONS = 9
 POSITION_SCALE = 15.0  # metres
@@ -66,6 +67,10 @@ class EnvParams:
     time_penalty: float = 0.0  # subtracted every tick from the "progress" and "push" rewards
     min_displacement: float = 1e-4  # metres; below it the cosine term is 0
     reward: str = struct.field(pytree_node=False, default="paper")
+    # What "progress" and "push" measure progress along: the straight line to the goal, or, with a
+    # gate, the shortest route through its opening (layouts.gate_waypoint). A training reward
+    # only: the policy never sees the opening beyond its proximity sensors.
+    progress_route: str = struct.field(pytree_node=False, default="straight")
     proximity_model: str = struct.field(pytree_node=False, default="argos")
     proximity_reduction: str = struct.field(pytree_node=False, default="mean")
 
@@ -145,6 +150,7 @@ class CollectiveTransport:
     def check_params(self, params: EnvParams) -> EnvParams:
         """Raises ValueError naming the field for any value outside what the model supports."""
         _check_choice("reward", params.reward, REWARDS)
+        _check_choice("progress_route", params.progress_route, PROGRESS_ROUTES)
         _check_choice("proximity_model", params.proximity_model, sensors.PROXIMITY_MODELS)
         _check_choice("proximity_reduction", params.proximity_reduction, PROXIMITY_REDUCTIONS)
         concrete = {f.name: getattr(params, f.name) for f in dataclasses.fields(params)}
@@ -402,6 +408,13 @@ class CollectiveTransport:
         active = jnp.concatenate([jnp.ones(1), attached.astype(jnp.float32)])
         return dynamics.max_penetration(bodies, radius, active, self._obstacles(state, attached))
 
+    def _route(self, pos, goal, layout, params):
+        """(where the payload heads next (2,), how far it still has to go ()) for the reward."""
+        _check_choice("progress_route", params.progress_route, PROGRESS_ROUTES)
+        if params.progress_route == "gate_opening" and self.has_gate:
+            return layouts.gate_waypoint(pos, goal, layout.gate_lo, layout.gate_hi)
+        return goal, geo.safe_norm(goal - pos)
+
     def _reward(self, state, next_state, readings, params):
         _check_choice("proximity_reduction", params.proximity_reduction, PROXIMITY_REDUCTIONS)
         if params.proximity_reduction == "mean":
@@ -419,14 +432,17 @@ class CollectiveTransport:
             )
             direction_term = jnp.where(moved >= params.min_displacement, cosine, 0.0)
             return -2.0 + direction_term - proximity
-        progress = geo.safe_norm(to_goal) - geo.safe_norm(goal - next_state.payload_pos)
+        target, distance = self._route(state.payload_pos, goal, state.layout, params)
+        _, next_distance = self._route(next_state.payload_pos, goal, state.layout, params)
+        progress = distance - next_distance
         if params.reward == "progress":
             return params.progress_scale * progress - proximity - params.time_penalty
         if params.reward != "push":
             raise ValueError(f"reward={params.reward!r} is not allowed; choose one of {REWARDS}")
-        # Each robot's wheel-commanded travel this tick along the payload's direction to the goal.
+        # Each robot's wheel-commanded travel this tick along the payload's direction to its target.
         forward = jnp.mean(next_state.wheel_speed, axis=-1) / 100.0 * params.dt
-        goal_direction = to_goal / jnp.maximum(geo.safe_norm(to_goal), 1e-6)
-        push = forward * (geo.unit(state.robot_heading) @ goal_direction)
+        to_target = target - state.payload_pos
+        direction = to_target / jnp.maximum(geo.safe_norm(to_target), 1e-6)
+        push = forward * (geo.unit(state.robot_heading) @ direction)
         mixed = (1.0 - params.push_weight) * progress + params.push_weight * push
         return params.progress_scale * mixed - proximity - params.time_penalty

@@ -202,8 +202,10 @@ def strong_config(**fields) -> TrainConfig:
     Over the fast preset: 3-step returns, LayerNorm in the Q network and the critics, 60k
     ticks, so that the gate's curriculum reaches its final opening with half the run left,
     constant learning rates for TD3 (it is still learning when its shorter grid budget ends),
-    and the run's result is its best greedy policy on 200 selection layouts, scored every 3
-    chunks, not its last iterate (TD3's greedy policy can collapse in the last 2000 ticks).
+    progress towards the gate's opening rather than straight at the goal while the gate is in
+    the way (a training reward only; without a gate nothing changes), and the run's result is
+    its best greedy policy on 200 selection layouts, scored every 3 chunks, not its last
+    iterate (TD3's greedy policy can collapse in the last 2000 ticks).
     """
     base = fast_config(
         n_step=3,
@@ -216,6 +218,7 @@ def strong_config(**fields) -> TrainConfig:
             "ddpg.critic_layer_norm": True,
             "td3.critic_layer_norm": True,
             "td3.lr_anneal": False,
+            "env.progress_route": "gate_opening",
         },
     )
     return override(base, fields) if fields else base
