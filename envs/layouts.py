@@ -68,30 +68,6 @@ def sample_gate(key, payload_pos, opening):
     return gate_pieces(gate_x, centre, opening)
 
 
-def gate_waypoint(pos, goal, gate_lo, gate_hi, clearance=geo.AGGREGATE_RADIUS):
-    """Where a disc of radius `clearance` at `pos` must cross the gate on its way to `goal`.
-
-    The point on the gate's centre line, inside the opening by `clearance`, closest to where the
-    straight line from `pos` to `goal` crosses it: the straight line's own crossing when the disc
-    fits through there. The goal itself once `pos` has passed the centre line, or when `pos` and
-    the goal are on the same side of it.
-
-    Returns:
-      waypoint (2,), and the length of the shortest route through it: |pos - waypoint| +
-      |waypoint - goal|. It equals the straight distance whenever the straight line is clear, and
-      it is continuous in `pos` (the crossing has to lie in the opening).
-    """
-    gate_x = (gate_lo[0, 0] + gate_hi[0, 0]) / 2
-    low, high = gate_hi[0, 1] + clearance, gate_lo[1, 1] - clearance
-    low, high = jnp.minimum(low, (low + high) / 2), jnp.maximum(high, (low + high) / 2)
-    before = (pos[0] < gate_x) & (goal[0] > gate_x)
-    along = (gate_x - pos[0]) / jnp.where(before, goal[0] - pos[0], 1.0)
-    crossing_y = pos[1] + jnp.clip(along, 0.0, 1.0) * (goal[1] - pos[1])
-    waypoint = jnp.where(before, jnp.stack([gate_x, jnp.clip(crossing_y, low, high)]), goal)
-    route = geo.safe_norm(waypoint - pos) + geo.safe_norm(goal - waypoint)
-    return waypoint, route
-
-
 def no_gate(num_pieces=2):
     empty = jnp.zeros((num_pieces, 2))
     return empty, empty

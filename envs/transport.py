@@ -28,12 +28,12 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from jaxswarm.envs import dynamics, layouts, sensors
+from jaxswarm.envs import dynamics, layouts, routes, sensors
 from jaxswarm.envs import geometry as geo
 
 OBSTACLES = ("0", "2", "4", "gate")
 REWARDS = ("paper", "progress", "push")
-PROGRESS_ROUTES = ("straight", "gate_opening")
+PROGRESS_ROUTES = ("straight", "gate_opening", "around_obstacles")
 PROXIMITY_REDUCTIONS = ("mean", "sum")
 NUM_ACTIONS = 9
 POSITION_SCALE = 15.0  # metres
@@ -67,9 +67,10 @@ class EnvParams:
     time_penalty: float = 0.0  # subtracted every tick from the "progress" and "push" rewards
     min_displacement: float = 1e-4  # metres; below it the cosine term is 0
     reward: str = struct.field(pytree_node=False, default="paper")
-    # What "progress" and "push" measure progress along: the straight line to the goal, or, with a
-    # gate, the shortest route through its opening (layouts.gate_waypoint). A training reward
-    # only: the policy never sees the opening beyond its proximity sensors.
+    # What "progress" and "push" measure progress along (envs/routes.py): the straight line to
+    # the goal; with a gate, the shortest route through its opening; or round the cylinders and
+    # through the gate's opening. A training reward only: the policy never sees the obstacles
+    # beyond its proximity sensors.
     progress_route: str = struct.field(pytree_node=False, default="straight")
     proximity_model: str = struct.field(pytree_node=False, default="argos")
     proximity_reduction: str = struct.field(pytree_node=False, default="mean")
@@ -409,11 +410,21 @@ class CollectiveTransport:
         return dynamics.max_penetration(bodies, radius, active, self._obstacles(state, attached))
 
     def _route(self, pos, goal, layout, params):
-        """(where the payload heads next (2,), how far it still has to go ()) for the reward."""
+        """(the unit direction the payload should head in (2,), how far it still has to go ())
+        along params.progress_route, for the "progress" and "push" rewards."""
         _check_choice("progress_route", params.progress_route, PROGRESS_ROUTES)
+        if params.progress_route == "around_obstacles":
+            gate = (layout.gate_lo, layout.gate_hi) if self.has_gate else (None, None)
+
+            def length(at):
+                return routes.around_obstacles(at, goal, layout.cylinders, *gate)
+
+            return routes.heading(length, pos), length(pos)
+        target, distance = goal, geo.safe_norm(goal - pos)
         if params.progress_route == "gate_opening" and self.has_gate:
-            return layouts.gate_waypoint(pos, goal, layout.gate_lo, layout.gate_hi)
-        return goal, geo.safe_norm(goal - pos)
+            target, distance = routes.gate_waypoint(pos, goal, layout.gate_lo, layout.gate_hi)
+        to_target = target - pos
+        return to_target / jnp.maximum(geo.safe_norm(to_target), 1e-6), distance
 
     def _reward(self, state, next_state, readings, params):
         _check_choice("proximity_reduction", params.proximity_reduction, PROXIMITY_REDUCTIONS)
@@ -432,17 +443,15 @@ class CollectiveTransport:
             )
             direction_term = jnp.where(moved >= params.min_displacement, cosine, 0.0)
             return -2.0 + direction_term - proximity
-        target, distance = self._route(state.payload_pos, goal, state.layout, params)
+        direction, distance = self._route(state.payload_pos, goal, state.layout, params)
         _, next_distance = self._route(next_state.payload_pos, goal, state.layout, params)
         progress = distance - next_distance
         if params.reward == "progress":
             return params.progress_scale * progress - proximity - params.time_penalty
         if params.reward != "push":
             raise ValueError(f"reward={params.reward!r} is not allowed; choose one of {REWARDS}")
-        # Each robot's wheel-commanded travel this tick along the payload's direction to its target.
+        # Each robot's wheel-commanded travel this tick along the direction its route leads.
         forward = jnp.mean(next_state.wheel_speed, axis=-1) / 100.0 * params.dt
-        to_target = target - state.payload_pos
-        direction = to_target / jnp.maximum(geo.safe_norm(to_target), 1e-6)
         push = forward * (geo.unit(state.robot_heading) @ direction)
         mixed = (1.0 - params.push_weight) * progress + params.push_weight * push
         return params.progress_scale * mixed - proximity - params.time_penalty

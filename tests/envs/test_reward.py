@@ -97,38 +97,6 @@ def _gate():
     return layouts.gate_pieces(GATE_X, (OPENING_LOW + 4.85) / 2, 4.85 - OPENING_LOW)
 
 
-def test_gate_waypoint_follows_the_straight_line_when_clear_else_the_opening_edge():
-    from jaxswarm.envs import layouts
-
-    gate_lo, gate_hi = _gate()
-    goal = np.array([4.5, 0.0], np.float32)
-
-    def route(pos):
-        waypoint, length = layouts.gate_waypoint(np.float32(pos), goal, gate_lo, gate_hi)
-        return np.asarray(waypoint), float(length)
-
-    # Blocked: the straight line crosses x = -2 at y = -1.86; the route bends at the opening's
-    # lower edge, inside it by the aggregate's radius.
-    waypoint, length = route([-6.0, -3.0])
-    np.testing.assert_allclose(waypoint, [GATE_X, OPENING_LOW + CLEARANCE], atol=1e-5)
-    by_hand = np.hypot(4.0, OPENING_LOW + CLEARANCE + 3.0) + np.hypot(6.5, OPENING_LOW + CLEARANCE)
-    np.testing.assert_allclose(length, by_hand, rtol=1e-5)
-    assert length > np.hypot(10.5, 3.0) + 0.5
-    # Clear: from (-6, 4.5) the straight line crosses at y = 2.79, inside the opening.
-    waypoint, length = route([-6.0, 4.5])
-    np.testing.assert_allclose(waypoint, [GATE_X, 4.5 - 4.0 / 10.5 * 4.5], atol=1e-5)
-    np.testing.assert_allclose(length, np.hypot(10.5, 4.5), rtol=1e-5)
-    # Past the gate the goal is the waypoint and the route is straight.
-    waypoint, length = route([-1.0, -3.0])
-    np.testing.assert_allclose(waypoint, goal)
-    np.testing.assert_allclose(length, np.hypot(5.5, 3.0), rtol=1e-5)
-    # The route is 1-Lipschitz in the position (the shortest of paths through the opening),
-    # also where the straight line stops being clear: no jumps for the reward to exploit.
-    ys = np.linspace(-4.0, 4.5, 400)
-    lengths = np.array([route([-6.0, y])[1] for y in ys])
-    assert np.all(np.abs(np.diff(lengths)) <= np.diff(ys) * (1 + 1e-4))
-
-
 def test_gate_opening_route_credits_sliding_towards_the_opening():
     env = CollectiveTransport(num_robots=NUM_ROBOTS, obstacles="gate")
     step = jax.jit(env.step_no_reset)
@@ -153,3 +121,28 @@ def test_gate_opening_route_credits_sliding_towards_the_opening():
     a = free.step_no_reset(cylinders, zero, straight)[2]
     b = free.step_no_reset(cylinders, zero, route)[2]
     np.testing.assert_array_equal(a, b)
+
+
+def test_around_obstacles_route_credits_going_round_a_cylinder():
+    env = CollectiveTransport(num_robots=NUM_ROBOTS, obstacles="2")
+    step = jax.jit(env.step_no_reset)
+    straight = env.default_params.replace(reward="push", time_penalty=1.0)
+    around = straight.replace(progress_route="around_obstacles")
+    # Just short of a cylinder on the goal's line, every robot driving up (+y): across the
+    # straight line to the goal, but round the cylinder.
+    cylinders = np.array([[-2.0, 0.0], [-4.0, 4.0]], np.float32)
+    state = _placed(env, (-3.2, 0.2), np.full(4, np.pi / 2), 6.0)
+    state = state.replace(layout=state.layout.replace(cylinders=cylinders))
+    zero = np.zeros((NUM_ROBOTS, 2), np.float32)
+    _, moved, along_straight, *_ = step(state, zero, straight)
+    _, moved_again, along_around, *_ = step(state, zero, around)
+    np.testing.assert_array_equal(moved.payload_pos, moved_again.payload_pos)  # reward only
+    assert float(moved.payload_pos[1]) > 0.2 + 0.004
+    assert np.all(np.asarray(along_straight) < -0.95)  # the straight line sees no gain
+    assert np.all(np.asarray(along_around) > -0.7)  # the route sees the way round
+    # In the open, far from both cylinders, the route is the straight line.
+    state = _placed(env, (2.0, -3.0), np.zeros(4), 6.0)
+    state = state.replace(layout=state.layout.replace(cylinders=cylinders))
+    a = step(state, zero, straight)[2]
+    b = step(state, zero, around)[2]
+    np.testing.assert_allclose(a, b, atol=1e-5)

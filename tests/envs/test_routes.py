@@ -1,0 +1,107 @@
+"""The route lengths that "progress" and "push" measure progress along, checked by hand."""
+
+import jax.numpy as jnp
+import numpy as np
+
+from jaxswarm.envs import geometry as geo
+from jaxswarm.envs import layouts, routes
+
+GATE_X, OPENING_LOW = -2.0, 1.5
+CLEARANCE = 0.685036758  # geometry.AGGREGATE_RADIUS
+GOAL = np.array([4.5, 0.0], np.float32)
+
+
+def _gate():
+    return layouts.gate_pieces(GATE_X, (OPENING_LOW + 4.85) / 2, 4.85 - OPENING_LOW)
+
+
+def test_gate_waypoint_follows_the_straight_line_when_clear_else_the_opening_edge():
+    gate_lo, gate_hi = _gate()
+    goal = GOAL
+
+    def route(pos):
+        waypoint, length = routes.gate_waypoint(np.float32(pos), goal, gate_lo, gate_hi)
+        return np.asarray(waypoint), float(length)
+
+    # Blocked: the straight line crosses x = -2 at y = -1.86; the route bends at the opening's
+    # lower edge, inside it by the aggregate's radius.
+    waypoint, length = route([-6.0, -3.0])
+    np.testing.assert_allclose(waypoint, [GATE_X, OPENING_LOW + CLEARANCE], atol=1e-5)
+    by_hand = np.hypot(4.0, OPENING_LOW + CLEARANCE + 3.0) + np.hypot(6.5, OPENING_LOW + CLEARANCE)
+    np.testing.assert_allclose(length, by_hand, rtol=1e-5)
+    assert length > np.hypot(10.5, 3.0) + 0.5
+    # Clear: from (-6, 4.5) the straight line crosses at y = 2.79, inside the opening.
+    waypoint, length = route([-6.0, 4.5])
+    np.testing.assert_allclose(waypoint, [GATE_X, 4.5 - 4.0 / 10.5 * 4.5], atol=1e-5)
+    np.testing.assert_allclose(length, np.hypot(10.5, 4.5), rtol=1e-5)
+    # Past the gate the goal is the waypoint and the route is straight.
+    waypoint, length = route([-1.0, -3.0])
+    np.testing.assert_allclose(waypoint, goal)
+    np.testing.assert_allclose(length, np.hypot(5.5, 3.0), rtol=1e-5)
+    # The route is 1-Lipschitz in the position (the shortest of paths through the opening),
+    # also where the straight line stops being clear: no jumps for the reward to exploit.
+    ys = np.linspace(-4.0, 4.5, 400)
+    lengths = np.array([route([-6.0, y])[1] for y in ys])
+    assert np.all(np.abs(np.diff(lengths)) <= np.diff(ys) * (1 + 1e-4))
+
+
+def test_around_disc_is_tangents_and_arc_when_blocked_else_straight():
+    centre, radius = np.zeros(2, np.float32), 1.0
+
+    def length(pos, goal):
+        return float(routes.around_disc(np.float32(pos), np.float32(goal), centre, radius))
+
+    # Head-on from 3 m each side: two tangents of sqrt(3^2 - 1) and the arc between them.
+    by_hand = 2 * np.sqrt(8.0) + radius * (np.pi - 2 * np.arccos(1 / 3))
+    np.testing.assert_allclose(length([-3, 0], [3, 0]), by_hand, rtol=1e-5)
+    # A segment that passes 1.05 m from the centre is clear: the straight distance.
+    np.testing.assert_allclose(length([-3, 1.05], [3, 1.05]), 6.0, rtol=1e-6)
+    # Grazing at 0.95 m it is blocked, and only just longer than straight.
+    grazing = length([-3, 0.95], [3, 0.95])
+    assert 6.0 < grazing < 6.0 + 0.01
+    # Inside the disc (the payload can press closer than its bounding disc) counts as on the rim.
+    np.testing.assert_allclose(length([-0.5, 0], [3, 0]), length([-1, 0], [3, 0]), rtol=1e-6)
+    # Continuous and 1-Lipschitz across the blocked band, where the reward would see any jump.
+    ys = np.linspace(-3.0, 3.0, 1201)
+    lengths = np.array([length([-3, y], [3, 0]) for y in ys])
+    assert np.all(np.abs(np.diff(lengths)) <= np.diff(ys) * (1 + 1e-3))
+    np.testing.assert_allclose(lengths[[0, -1]], np.hypot(6, 3), rtol=1e-6)  # clear at 1.34 m
+    assert lengths.max() > 6.33
+
+
+def test_around_obstacles_is_the_longest_single_detour_and_leads_round():
+    cylinders = np.array([[0.0, 0.0], [-2.0, 3.0]], np.float32)
+    goal = np.float32([3.0, 0.0])
+
+    def length(pos):
+        return routes.around_obstacles(pos, goal, cylinders)
+
+    pos = np.float32([-3.0, 0.1])
+    each = [float(routes.around_disc(pos, goal, c, routes.CYLINDER_CLEARANCE)) for c in cylinders]
+    np.testing.assert_allclose(float(length(pos)), max(each), rtol=1e-6)
+    # No obstacles: the straight distance and the straight direction.
+    none = np.zeros((0, 2), np.float32)
+    np.testing.assert_allclose(float(routes.around_obstacles(pos, goal, none)), 6.0008, atol=1e-4)
+    straight = routes.heading(lambda at: routes.around_obstacles(at, goal, none), pos)
+    np.testing.assert_allclose(straight, (goal - pos) / np.linalg.norm(goal - pos), atol=1e-6)
+    # A little above the line through the cylinder the route leads up and round it: the
+    # direction is the tangent from the payload to the cylinder's clearance circle.
+    lead = np.asarray(routes.heading(length, pos))
+    to_centre = -pos / np.linalg.norm(pos)
+    tangent_angle = np.arcsin(routes.CYLINDER_CLEARANCE / np.linalg.norm(pos))
+    assert lead[1] > 0.3
+    np.testing.assert_allclose(np.arccos(lead @ to_centre), tangent_angle, atol=1e-3)
+    np.testing.assert_allclose(np.linalg.norm(lead), 1.0, atol=1e-5)
+    # Pressed against the cylinder, inside its clearance: finite, and along the rim.
+    pressed = np.float32([-1.05, 0.2])
+    lead = np.asarray(routes.heading(length, pressed))
+    assert np.all(np.isfinite(lead)) and np.linalg.norm(lead) <= 1.0 + 1e-6
+    assert abs(lead @ (pressed / np.linalg.norm(pressed))) < 0.05 and lead[1] > 0.9
+    # With the gate too it is never shorter than the gate's own route.
+    gate_lo, gate_hi = _gate()
+    at = np.float32([-6.0, -3.0])
+    with_gate = float(routes.around_obstacles(at, GOAL, none, gate_lo, gate_hi))
+    np.testing.assert_allclose(
+        with_gate, float(routes.gate_waypoint(at, GOAL, gate_lo, gate_hi)[1])
+    )
+    assert float(geo.safe_norm(jnp.asarray(GOAL - at))) < with_gate
