@@ -53,20 +53,28 @@ GRID_SEEDS = 5
 # 92.9 and 94.4% on the validation layouts on 2 cylinders (benchmarks/README.md, lever table);
 # the grid's cells at 20 000 show what the shorter budget costs.
 GRID_TICKS = {"dqn": 60_000, "ddqn": 60_000, "ddpg": 20_000, "td3": 20_000}
+# On the gate DQN and DDQN train twice as long: the curriculum reaches the final opening after
+# about 34 000 ticks, and DQN-IC's scores were still rising at 60 000 (validation 79.8% there,
+# 89.7% at 120 000 for the same seeds: strong-dqn-ic-gate-120k in benchmarks/README.md).
+GATE_TICKS = {"dqn": 120_000, "ddqn": 120_000}
 # Chunks between the strong preset's scorings on the selection layouts (`select_every`): ten a
 # run at GRID_TICKS, so DDPG and TD3, with a third of the ticks, are scored every chunk.
 SELECT_EVERY_CHUNKS = {"dqn": 3, "ddqn": 3, "ddpg": 1, "td3": 1}
+# Chunks between the greedy test evaluations of the time-to-learn curves (`eval_every`).
+EVAL_EVERY_CHUNKS = 3
 # The paper's own setting (`--preset paper`, one environment) at the budget its epsilon schedule
 # implies: 1e-6 per step from 1 to 0.01 is about a million learning iterations.
 PAPER_BUDGET_TICKS = 1_000_000
 # Seconds per training tick of one seed on the 2-core machine, by preset, algorithm and method,
-# compile and evaluations included: the strong preset's from its 5-seed cells (DQN-IC 526-706 s,
-# DQN-GSP 701-932 s for 5 x 60k ticks) and its 3-seed TD3-IC lever run (685 s for 3 x 30k),
-# measured with other work beside them; the paper preset's from benchmarks.train_throughput (one
-# environment: DQN-IC 2,457 ticks/s, DQN-GSP 172).
+# evaluations included (compile and the final evaluations are the estimate's 60 s): the strong
+# preset's DQN family from table1-dqn-ic-4-n4 and table1-dqn-gsp-4-n4 on a quiet machine (521
+# and 692 s for 5 x 60k ticks; 461 and 630 of them in the training loop, 135 and 146 of those
+# scoring); its DDPG family from a 3-seed TD3-IC lever run (685 s for 3 x 30k), measured with
+# other work beside it; the paper preset's from benchmarks.train_throughput (one environment:
+# DQN-IC 2,457 ticks/s, DQN-GSP 172).
 SECONDS_PER_TICK = {
-    ("strong", "dqn", "ic"): 0.0022,
-    ("strong", "dqn", "gsp"): 0.0028,
+    ("strong", "dqn", "ic"): 0.0016,
+    ("strong", "dqn", "gsp"): 0.0021,
     ("strong", "ddpg", "ic"): 0.0067,
     ("strong", "ddpg", "gsp"): 0.0077,
     ("fast", "dqn", "ic"): 0.0020,
@@ -78,12 +86,23 @@ SECONDS_PER_TICK = {
     ("paper", "ddpg", "ic"): 0.0055,
     ("paper", "ddpg", "gsp"): 0.0090,
 }
+# Of those seconds, the share that a strong or fast cell's scorings take (selection and test
+# layouts, every few chunks: 135 of table1-dqn-ic-4-n4's 461, 146 of table1-dqn-gsp-4-n4's
+# 630); the paper preset's figures are training alone.
+SCORING_SHARE = {"strong": 0.25, "fast": 0.25, "paper": 0.0}
 # Table II's cells (8 robots, failures) and their control (8 robots, none) train this many
 # times their algorithm's grid ticks.
 TABLE2_BUDGET = 1
 # The control runs on 2 cylinders, where the earlier grid saw failures cost the most; on 4
 # cylinders too would take the grid past its 12 hours.
 CONTROL_OBSTACLES = ("2",)
+
+
+def grid_ticks(algo, obstacles):
+    """Training ticks per seed of a grid cell with this algorithm on these obstacles."""
+    if obstacles == "gate":
+        return GATE_TICKS.get(algo, GRID_TICKS[algo])
+    return GRID_TICKS[algo]
 
 
 def cell(
@@ -99,7 +118,7 @@ def cell(
     seeds=GRID_SEEDS,
     ticks=None,
 ):
-    """One grid cell: `ticks` training ticks per seed (default: GRID_TICKS[algo] x budget)."""
+    """One grid cell: `ticks` training ticks per seed (default: grid_ticks x budget)."""
     name = f"{part}-{algo}-{method}-{obstacles}-n{robots}" + ("-fail" if failures else "")
     if extra:
         name += "-" + "-".join(f"{k.split('.')[-1]}{v}" for k, v in sorted(extra.items()))
@@ -115,7 +134,7 @@ def cell(
         "budget": budget,
         "preset": preset,
         "seeds": seeds,
-        "ticks": GRID_TICKS[algo] * budget if ticks is None else ticks,
+        "ticks": grid_ticks(algo, obstacles) * budget if ticks is None else ticks,
     }
 
 
@@ -194,6 +213,15 @@ def table2_cell(method, obstacles, failures=True):
     return cell(part, "td3", method, obstacles, 8, failures, budget=TABLE2_BUDGET)
 
 
+def scoring_every(chunks, algo, ticks):
+    """Chunks between scorings of a run of `ticks`: `chunks` at its algorithm's GRID_TICKS, and
+    as many scorings, not more, in a run k times as long (the gate's, the paper budget's), since
+    an evaluation costs the same whenever it comes."""
+    if not isinstance(ticks, int):  # an old record's command with its ticks unknown
+        return chunks
+    return chunks * max(1, ticks // GRID_TICKS[algo])
+
+
 def cell_ticks(c, ticks=None):
     """The training ticks of cell c: its own, or `ticks` times its budget when given (a
     scratch grid's override)."""
@@ -232,4 +260,8 @@ def estimate_seconds(c, ticks=None, seeds=None):
     """Wall seconds of training cell c on the 2-core machine (seeds one after another)."""
     family = "dqn" if c["algo"] in ("dqn", "ddqn") else "ddpg"
     per_tick = SECONDS_PER_TICK[(c["preset"], family, "gsp" if c["method"] == "gsp" else "ic")]
-    return per_tick * cell_ticks(c, ticks) * cell_seeds(c, seeds) + 60.0  # + compile
+    cell = cell_ticks(c, ticks)
+    share = SCORING_SHARE[c["preset"]]
+    # A run k times its algorithm's GRID_TICKS is scored as often as one of GRID_TICKS.
+    scored = share / max(1, cell // GRID_TICKS[c["algo"]])
+    return per_tick * cell * cell_seeds(c, seeds) * (1.0 - share + scored) + 60.0  # + compile

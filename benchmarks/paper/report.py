@@ -11,6 +11,7 @@ from benchmarks.paper.cells import (
     ALGOS,
     CONTROL_OBSTACLES,
     EARLIER_PARTS,
+    GATE_TICKS,
     GRID_PRESET,
     GRID_SEEDS,
     GRID_TICKS,
@@ -60,7 +61,10 @@ def _budget_lines(results):
     estimate = sum(estimate_seconds(c) for c in every) / 3600
     hours = sum(r["train_wall_s"] for r in results.values()) / 3600
     done = sum(c["name"] in results for c in every)
-    ticks = ", ".join(f"{a.upper()} {_spaced(t)}" for a, t in GRID_TICKS.items())
+    ticks = "; on the gate ".join(
+        ", ".join(f"{a.upper()} {_spaced(t)}" for a, t in table.items())
+        for table in (GRID_TICKS, GATE_TICKS)
+    )
     lines = [
         f"Budget: the {GRID_PRESET} preset (the CLI's default) with {GRID_SEEDS} seeds a cell and",
         f"training ticks of 32 environments per seed by algorithm ({ticks}); the",

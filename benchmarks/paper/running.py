@@ -6,11 +6,16 @@ import os
 import time
 
 from benchmarks.common import environment_record
-from benchmarks.paper.cells import SELECT_EVERY_CHUNKS, cell_seeds, cell_ticks
+from benchmarks.paper.cells import (
+    EVAL_EVERY_CHUNKS,
+    SELECT_EVERY_CHUNKS,
+    cell_seeds,
+    cell_ticks,
+    scoring_every,
+)
 from benchmarks.paper.records import ROOT, cell_path
+from jaxswarm.config import strong_config
 from jaxswarm.files import write_json_atomically
-
-EVAL_EVERY_CHUNKS = 3  # 3 chunks of 2000 ticks
 
 
 def training_wall_s(rows, last_session_s):
@@ -48,16 +53,17 @@ def cell_argv(c, ticks, seeds, out):
         "--out",
         out,
         "--no-progress",
-        # Test success every EVAL_EVERY_CHUNKS chunks, for the time-to-learn curves.
+        # Test success every few chunks, for the time-to-learn curves.
         "--set",
-        f"eval_every={EVAL_EVERY_CHUNKS}",
+        f"eval_every={scoring_every(EVAL_EVERY_CHUNKS, c['algo'], ticks)}",
     ]
     if c["failures"]:
         argv.append("--failures")
     if c.get("preset"):  # every cell names its preset; the CLI default may change
         argv += ["--preset", c["preset"]]
-    if c.get("preset") == "strong" and c["algo"] in ("ddpg", "td3"):
-        argv += ["--set", f"select_every={SELECT_EVERY_CHUNKS[c['algo']]}"]
+    select_every = scoring_every(SELECT_EVERY_CHUNKS[c["algo"]], c["algo"], ticks)
+    if c.get("preset") == "strong" and select_every != strong_config().select_every:
+        argv += ["--set", f"select_every={select_every}"]
     for key, value in c["extra"].items():
         argv += ["--set", f"{key}={value}"]
     return argv

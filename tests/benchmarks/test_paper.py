@@ -138,6 +138,26 @@ def test_each_cell_trains_its_own_ticks_seeds_and_preset(tmp_path):
     assert calls[1][calls[1].index("--preset") + 1] == "strong"
 
 
+def test_a_long_cell_is_scored_as_often_as_a_grid_length_one():
+    def settings(c):
+        argv = running.cell_argv(c, c["ticks"], c["seeds"], "out")
+        pairs = [argv[i + 1] for i, a in enumerate(argv) if a == "--set"]
+        return dict(p.split("=") for p in pairs)
+
+    by_name = {c["name"]: c for c in cells.grid()}
+    cylinders, gate = by_name["table1-dqn-ic-2-n4"], by_name["table1-dqn-ic-gate-n4"]
+    assert gate["ticks"] == 2 * cylinders["ticks"]
+    # Every 3 chunks at 60 000 ticks (the preset's own select_every, so not on the command);
+    # every 6 at 120 000: ten scorings each.
+    assert settings(cylinders) == {"eval_every": "3"}
+    assert settings(gate) == {"eval_every": "6", "select_every": "6"}
+    assert settings(by_name["table1-td3-ic-gate-n4"]) == {"eval_every": "3", "select_every": "1"}
+    assert settings(by_name["paper_budget-dqn-ic-2-n4"]) == {"eval_every": "48"}
+    # The estimate charges the longer run's extra ticks for training, not for more scorings.
+    short, long = cells.estimate_seconds(cylinders), cells.estimate_seconds(gate)
+    assert short < long < 2 * short - 60.0 - 0.5 * cells.SCORING_SHARE["strong"] * (short - 60.0)
+
+
 def test_the_whole_grid_fits_its_budget():
     hours = sum(cells.estimate_seconds(c) for c in cells.grid()) / 3600
     assert hours <= 12.0, f"the grid is estimated at {hours:.1f} h, over its 12 h"
