@@ -80,11 +80,11 @@ def around_obstacles(pos, goal, cylinders, gate_lo=None, gate_hi=None):
 
 
 def heading(route_length, pos):
-    """(2,) the direction in which `route_length(pos)` falls fastest: where the route leads.
+    """((2,) the direction in which `route_length(pos)` falls fastest, () route_length(pos)).
 
-    A unit vector (inside a cylinder's clearance the gradient is steeper than 1, and is scaled
-    down to it). Exactly head-on to a cylinder, where both ways round are equally long, it takes
-    one of them.
+    The direction is a unit vector (inside a cylinder's clearance the gradient is steeper than
+    1, and is scaled down to it). Exactly head-on to a cylinder, where both ways round are
+    equally long, it takes one of them.
     """
-    downhill = -jax.grad(route_length)(pos)
-    return downhill / jnp.maximum(geo.safe_norm(downhill), 1.0)
+    length, uphill = jax.value_and_grad(route_length)(pos)
+    return -uphill / jnp.maximum(geo.safe_norm(uphill), 1.0), length

@@ -419,7 +419,7 @@ class CollectiveTransport:
             def length(at):
                 return routes.around_obstacles(at, goal, layout.cylinders, *gate)
 
-            return routes.heading(length, pos), length(pos)
+            return routes.heading(length, pos)
         target, distance = goal, geo.safe_norm(goal - pos)
         if params.progress_route == "gate_opening" and self.has_gate:
             target, distance = routes.gate_waypoint(pos, goal, layout.gate_lo, layout.gate_hi)

@@ -82,11 +82,11 @@ def test_around_obstacles_is_the_longest_single_detour_and_leads_round():
     # No obstacles: the straight distance and the straight direction.
     none = np.zeros((0, 2), np.float32)
     np.testing.assert_allclose(float(routes.around_obstacles(pos, goal, none)), 6.0008, atol=1e-4)
-    straight = routes.heading(lambda at: routes.around_obstacles(at, goal, none), pos)
+    straight, _ = routes.heading(lambda at: routes.around_obstacles(at, goal, none), pos)
     np.testing.assert_allclose(straight, (goal - pos) / np.linalg.norm(goal - pos), atol=1e-6)
     # A little above the line through the cylinder the route leads up and round it: the
     # direction is the tangent from the payload to the cylinder's clearance circle.
-    lead = np.asarray(routes.heading(length, pos))
+    lead = np.asarray(routes.heading(length, pos)[0])
     to_centre = -pos / np.linalg.norm(pos)
     tangent_angle = np.arcsin(routes.CYLINDER_CLEARANCE / np.linalg.norm(pos))
     assert lead[1] > 0.3
@@ -94,7 +94,7 @@ def test_around_obstacles_is_the_longest_single_detour_and_leads_round():
     np.testing.assert_allclose(np.linalg.norm(lead), 1.0, atol=1e-5)
     # Pressed against the cylinder, inside its clearance: finite, and along the rim.
     pressed = np.float32([-1.05, 0.2])
-    lead = np.asarray(routes.heading(length, pressed))
+    lead = np.asarray(routes.heading(length, pressed)[0])
     assert np.all(np.isfinite(lead)) and np.linalg.norm(lead) <= 1.0 + 1e-6
     assert abs(lead @ (pressed / np.linalg.norm(pressed))) < 0.05 and lead[1] > 0.9
     # With the gate too it is never shorter than the gate's own route.
