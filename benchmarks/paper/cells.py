@@ -263,5 +263,5 @@ def estimate_seconds(c, ticks=None, seeds=None):
     cell = cell_ticks(c, ticks)
     share = SCORING_SHARE[c["preset"]]
     # A run k times its algorithm's GRID_TICKS is scored as often as one of GRID_TICKS.
-    scored = share / max(1, cell // GRID_TICKS[c["algo"]])
+    scored = share / scoring_every(1, c["algo"], cell)
     return per_tick * cell * cell_seeds(c, seeds) * (1.0 - share + scored) + 60.0  # + compile
