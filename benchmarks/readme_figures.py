@@ -622,8 +622,12 @@ def _strong_block(strong):
         "| final - best (points) | training (min) |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    commands = []
+    commands, notes = [], []
     for name, r in strong.items():
+        mark = ""
+        if r.get("train_wall_note"):  # the time was measured on a busy machine, say so
+            notes.append(r["train_wall_note"])
+            mark = " " + "*" * len(notes)
         per_100 = list(r["per_seed"].values())
         per_1000 = list(r.get("per_seed_1000", {}).values())
         above = all(v > r["scripted_success_rate"] for v in per_100) and all(
@@ -642,11 +646,13 @@ def _strong_block(strong):
             + " / ".join(f"{100 * v:.1f}" for v in per_1000)
             + f"% | {_pct1(r.get('success_rate_1000'))} | "
             + f"{_pct1(r.get('scripted_success_rate_1000'))} | {'yes' if above else 'no'} | "
-            + f"{min(gaps):.0f} | {r['train_wall_s'] / 60:.1f} |"
+            + f"{min(gaps):.0f} | {r['train_wall_s'] / 60:.1f}{mark} |"
         )
         commands.append(f"- {name}: `{from_scratch_command(r)}`")
+    footnotes = "".join(f"\n\n{'*' * (i + 1)} {note}." for i, note in enumerate(notes))
     return (
         "\n".join(lines)
+        + footnotes
         + f"\n\nFrom `{STRONG}/<cell>.json`, the paper grid's Table I cells, written by "
         "`python -m benchmarks.strong` (the same as `python -m benchmarks.paper table1`; a cell "
         "first trained under `benchmarks/results/strong/` says so in `moved_from`); each cell's "
