@@ -9,10 +9,17 @@ the position, so that the reward has no jumps to exploit.
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from jaxswarm.envs import geometry as geo
 
 CYLINDER_CLEARANCE = geo.CYLINDER_RADIUS + geo.AGGREGATE_RADIUS  # closest approach of the centre
+# `shortest_path` keeps the payload's own disc clear instead: the physics never lets the payload
+# centre closer than this, so every position it reaches is outside every clearance disc, where
+# the route is continuous. (With the bounding disc, positions wedged where two discs overlap
+# are reachable, and the route jumps there.) Turned the right way, the aggregate is hardly
+# wider than its payload (2 x 0.685 x cos 45 = 0.97 m across), so it passes the gaps this admits.
+PAYLOAD_CLEARANCE = geo.CYLINDER_RADIUS + geo.PAYLOAD_RADIUS
 _EDGE = 1e-6  # keeps arccos and sqrt away from where their gradients are infinite
 
 
@@ -88,3 +95,95 @@ def heading(route_length, pos):
     """
     length, uphill = jax.value_and_grad(route_length)(pos)
     return -uphill / jnp.maximum(geo.safe_norm(uphill), 1.0), length
+
+
+# Corners of the polygon that stands in for each cylinder's clearance disc in `shortest_path`:
+# the polygon circumscribes the disc, so a path along its edges never cuts it, and is at most
+# 1/cos(pi/8) - 1 = 8% longer round the disc than the arc.
+POLYGON_CORNERS = 8
+_GRAZE = 1e-4  # metres a segment may dip into a clearance disc: tangent edges touch it exactly
+
+
+def _segment_depth(start, end, centres):
+    """(C,) how close the segment start-end comes to each centre (C, 2)."""
+    along = end - start
+    t = jnp.sum((centres - start) * along, axis=-1) / jnp.maximum(jnp.sum(along * along), 1e-12)
+    closest = start + jnp.clip(t, 0.0, 1.0)[:, None] * along
+    return geo.safe_norm(centres - closest)
+
+
+def cylinder_graph(goal, cylinders, clearance=PAYLOAD_CLEARANCE, corners=POLYGON_CORNERS):
+    """The corners of a polygon round every cylinder's clearance disc, and from each corner the
+    length of the shortest path to `goal` along corners that see each other.
+
+    A corner counts only if the payload fits there: outside every other clearance disc and
+    inside the arena by the payload's radius (the arena is convex, so a segment between two
+    corners inside it stays inside). The lengths come from Bellman-Ford relaxation, run until
+    nothing changes. It depends on the layout alone, not on where the payload is.
+
+    Returns:
+      corners (C * corners, 2), and to_goal (C * corners,): inf for a corner that cannot reach
+      the goal (or does not count).
+    """
+    angles = 2 * jnp.pi * jnp.arange(corners) / corners
+    rim = clearance / jnp.cos(jnp.pi / corners)
+    nodes = (cylinders[:, None, :] + rim * geo.unit(angles)[None]).reshape(-1, 2)
+    inside = geo.ARENA_HALF_EXTENT - geo.PAYLOAD_RADIUS
+    clear = jax.vmap(lambda n: geo.safe_norm(cylinders - n))(nodes) >= clearance - _GRAZE
+    usable = jnp.all(jnp.abs(nodes) <= inside, axis=-1) & jnp.all(clear, axis=-1)
+
+    def visible(start, end):
+        return jnp.all(_segment_depth(start, end, cylinders) >= clearance - _GRAZE)
+
+    # Each pair once (sight is symmetric): half the segment tests, the bulk of the cost.
+    first, second = np.triu_indices(nodes.shape[0], 1)
+    sight = jax.vmap(visible)(nodes[first], nodes[second])
+    sight = sight & usable[first] & usable[second]
+    lengths = jnp.where(sight, geo.safe_norm(nodes[first] - nodes[second]), jnp.inf)
+    edge = jnp.full((nodes.shape[0],) * 2, jnp.inf).at[first, second].set(lengths)
+    edge = jnp.minimum(edge, edge.T)
+    direct = jax.vmap(lambda n: visible(n, goal))(nodes) & usable
+    to_goal = jnp.where(direct, geo.safe_norm(goal - nodes), jnp.inf)
+
+    def relax(carry):
+        distance, _ = carry
+        relaxed = jnp.minimum(distance, jnp.min(edge + distance[None, :], axis=-1, initial=jnp.inf))
+        return relaxed, jnp.any(relaxed < distance)
+
+    to_goal, _ = jax.lax.while_loop(lambda carry: carry[1], relax, (to_goal, jnp.array(True)))
+    return nodes, to_goal
+
+
+def shortest_path(
+    pos, goal, cylinders, graph=None, clearance=PAYLOAD_CLEARANCE, corners=POLYGON_CORNERS
+):
+    """() length of the shortest path from `pos` to `goal` round every cylinder's clearance disc
+    (each disc as its circumscribed polygon, `cylinder_graph`): straight when the segment is
+    clear, else to a corner in sight and on along the corners.
+
+    Unlike `around_obstacles`, it knows where two or more cylinders close a passage, so the
+    route leads out of the pocket between them instead of into it. A `pos` that has pressed
+    into a clearance disc (the payload fits closer than the aggregate's bounding disc) may
+    leave along any segment that goes no deeper into that disc. If it sees no corner at all
+    (wedged where discs overlap), the straight distance stands in.
+
+    `graph`: cylinder_graph(goal, cylinders), when the caller reuses it for several positions.
+    """
+    if graph is None:
+        graph = cylinder_graph(goal, cylinders, clearance, corners)
+    nodes, to_goal = graph
+    # The graph is the layout's: a position's gradient flows through its own first leg only.
+    to_goal = jax.lax.stop_gradient(to_goal)
+    # The first leg may cut the sliver between a disc and its polygon: from a position on the
+    # rim, the corners ahead are seen only so, and the route then leads along the rim rather
+    # than off it to the corner behind.
+    sliver = np.cos(np.pi / corners)
+    own_clearance = jnp.minimum(clearance, geo.safe_norm(cylinders - pos)) * sliver - _GRAZE
+
+    def visible(end):
+        return jnp.all(_segment_depth(pos, end, cylinders) >= own_clearance)
+
+    straight = geo.safe_norm(goal - pos)
+    via = jnp.where(jax.vmap(visible)(nodes), geo.safe_norm(nodes - pos) + to_goal, jnp.inf)
+    route = jnp.minimum(jnp.where(visible(goal), straight, jnp.inf), jnp.min(via, initial=jnp.inf))
+    return jnp.where(jnp.isfinite(route), route, straight)

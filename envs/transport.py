@@ -33,7 +33,7 @@ from jaxswarm.envs import geometry as geo
 
 OBSTACLES = ("0", "2", "4", "gate")
 REWARDS = ("paper", "progress", "push")
-PROGRESS_ROUTES = ("straight", "gate_opening", "around_obstacles")
+PROGRESS_ROUTES = ("straight", "gate_opening", "around_obstacles", "shortest_path")
 PROXIMITY_REDUCTIONS = ("mean", "sum")
 NUM_ACTIONS = 9
 POSITION_SCALE = 15.0  # metres
@@ -68,9 +68,9 @@ class EnvParams:
     min_displacement: float = 1e-4  # metres; below it the cosine term is 0
     reward: str = struct.field(pytree_node=False, default="paper")
     # What "progress" and "push" measure progress along (envs/routes.py): the straight line to
-    # the goal; with a gate, the shortest route through its opening; or round the cylinders and
-    # through the gate's opening. A training reward only: the policy never sees the obstacles
-    # beyond its proximity sensors.
+    # the goal; with a gate, the shortest route through its opening; round each cylinder alone
+    # ("around_obstacles") or round all of them at once ("shortest_path"), and through the gate's
+    # opening. A training reward only: the policy never sees the obstacles beyond its sensors.
     progress_route: str = struct.field(pytree_node=False, default="straight")
     proximity_model: str = struct.field(pytree_node=False, default="argos")
     proximity_reduction: str = struct.field(pytree_node=False, default="mean")
@@ -409,15 +409,25 @@ class CollectiveTransport:
         active = jnp.concatenate([jnp.ones(1), attached.astype(jnp.float32)])
         return dynamics.max_penetration(bodies, radius, active, self._obstacles(state, attached))
 
-    def _route(self, pos, goal, layout, params):
+    def _route(self, pos, goal, layout, params, graph=None):
         """(the unit direction the payload should head in (2,), how far it still has to go ())
-        along params.progress_route, for the "progress" and "push" rewards."""
+        along params.progress_route, for the "progress" and "push" rewards. `graph`: the
+        layout's routes.cylinder_graph, computed once for both ends of a tick."""
         _check_choice("progress_route", params.progress_route, PROGRESS_ROUTES)
+        gate = (layout.gate_lo, layout.gate_hi) if self.has_gate else (None, None)
         if params.progress_route == "around_obstacles":
-            gate = (layout.gate_lo, layout.gate_hi) if self.has_gate else (None, None)
 
             def length(at):
                 return routes.around_obstacles(at, goal, layout.cylinders, *gate)
+
+            return routes.heading(length, pos)
+        if params.progress_route == "shortest_path":
+
+            def length(at):
+                route = routes.shortest_path(at, goal, layout.cylinders, graph)
+                if self.has_gate:
+                    route = jnp.maximum(route, routes.gate_waypoint(at, goal, *gate)[1])
+                return route
 
             return routes.heading(length, pos)
         target, distance = goal, geo.safe_norm(goal - pos)
@@ -443,8 +453,11 @@ class CollectiveTransport:
             )
             direction_term = jnp.where(moved >= params.min_displacement, cosine, 0.0)
             return -2.0 + direction_term - proximity
-        direction, distance = self._route(state.payload_pos, goal, state.layout, params)
-        _, next_distance = self._route(next_state.payload_pos, goal, state.layout, params)
+        graph = None
+        if params.progress_route == "shortest_path":
+            graph = routes.cylinder_graph(goal, state.layout.cylinders)
+        direction, distance = self._route(state.payload_pos, goal, state.layout, params, graph)
+        _, next_distance = self._route(next_state.payload_pos, goal, state.layout, params, graph)
         progress = distance - next_distance
         if params.reward == "progress":
             return params.progress_scale * progress - proximity - params.time_penalty

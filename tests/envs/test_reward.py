@@ -146,3 +146,29 @@ def test_around_obstacles_route_credits_going_round_a_cylinder():
     a = step(state, zero, straight)[2]
     b = step(state, zero, around)[2]
     np.testing.assert_allclose(a, b, atol=1e-5)
+
+
+def test_shortest_path_route_calls_pushing_into_a_dead_end_a_loss():
+    env = CollectiveTransport(num_robots=NUM_ROBOTS, obstacles="4")
+    step = jax.jit(env.step_no_reset)
+    straight = env.default_params.replace(reward="push", time_penalty=1.0)
+    shortest = straight.replace(progress_route="shortest_path")
+    # In the pocket in front of two cylinders 1.8 m apart (too narrow for the payload), every
+    # robot driving at the goal (+x): towards it in a straight line, into a dead end by the
+    # route round the pair. The other two cylinders stand far away.
+    cylinders = np.array([[-2.0, 0.9], [-2.0, -0.9], [-4.5, 4.0], [-4.5, -4.0]], np.float32)
+    state = _placed(env, (-2.8, 0.1), np.zeros(4), 6.0)
+    state = state.replace(layout=state.layout.replace(cylinders=cylinders))
+    zero = np.zeros((NUM_ROBOTS, 2), np.float32)
+    _, moved, along_straight, *_ = step(state, zero, straight)
+    _, moved_again, along_shortest, *_ = step(state, zero, shortest)
+    np.testing.assert_array_equal(moved.payload_pos, moved_again.payload_pos)  # reward only
+    assert float(moved.payload_pos[0]) > -2.8 + 0.004  # it still moves into the pocket
+    assert np.all(np.asarray(along_straight) > -0.6)  # the straight line pays for it
+    assert np.all(np.asarray(along_shortest) < -1.2)  # the route calls it a loss
+    # In the open, with the goal in sight, the route is the straight line.
+    state = _placed(env, (2.0, -3.0), np.zeros(4), 6.0)
+    state = state.replace(layout=state.layout.replace(cylinders=cylinders))
+    a = step(state, zero, straight)[2]
+    b = step(state, zero, shortest)[2]
+    np.testing.assert_allclose(a, b, atol=1e-5)

@@ -105,3 +105,89 @@ def test_around_obstacles_is_the_longest_single_detour_and_leads_round():
         with_gate, float(routes.gate_waypoint(at, GOAL, gate_lo, gate_hi)[1])
     )
     assert float(geo.safe_norm(jnp.asarray(GOAL - at))) < with_gate
+
+
+def _shortest(pos, goal, cylinders):
+    return float(routes.shortest_path(np.float32(pos), np.float32(goal), np.float32(cylinders)))
+
+
+def _lead(pos, goal, cylinders):
+    """The unit direction in which `shortest_path` falls fastest at `pos`."""
+    return np.asarray(routes.heading(lambda at: routes.shortest_path(at, goal, cylinders), pos)[0])
+
+
+CLEAR = routes.PAYLOAD_CLEARANCE  # 1 m: cylinder and payload radii
+SLIVER = np.cos(np.pi / routes.POLYGON_CORNERS)  # the first leg may cut that far into a disc
+
+
+def test_shortest_path_round_one_cylinder_lies_between_its_disc_and_the_polygon():
+    cylinders = np.array([[0.0, 0.0]], np.float32)
+    goal = np.float32([4.0, 0.0])
+    for pos in ([-4.0, 0.0], [-4.0, 0.5], [-1.5, -0.3]):
+        pos = np.float32(pos)
+        length = _shortest(pos, goal, cylinders)
+        inner = float(routes.around_disc(pos, goal, cylinders[0], CLEAR * SLIVER))
+        polygon = float(routes.around_disc(pos, goal, cylinders[0], CLEAR / SLIVER))
+        assert inner - 1e-4 <= length <= polygon + 1e-4, (pos, inner, length, polygon)
+    assert _shortest([-4.0, 0.0], goal, cylinders) > 8.0 + 0.2  # head-on: the way round
+    # Clear of the disc it is the straight distance, exactly.
+    np.testing.assert_allclose(_shortest([-4.0, 1.1], [4.0, 1.1], cylinders), 8.0, rtol=1e-6)
+    # Pressed a little into the disc (contacts leave a small overlap): still the way round,
+    # not the straight line through the cylinder, and a direction along the rim.
+    pressed = np.float32([-0.98, 0.1])
+    assert _shortest(pressed, goal, cylinders) > np.linalg.norm(goal - pressed) + 0.5
+    lead = _lead(pressed, goal, cylinders)
+    assert np.all(np.isfinite(lead)) and lead[1] > 0.9
+    # On the rim, a little round from head-on, the route leads on round: along the rim, not
+    # off it (each side's nearest corner is behind).
+    for angle in np.deg2rad([150.0, 170.0, 190.0]):
+        rim = np.float32([np.cos(angle), np.sin(angle)])
+        lead = _lead(rim, goal, cylinders)
+        assert abs(lead @ rim) < 0.4 and lead[1] * np.sign(np.sin(angle)) > 0.8
+
+
+def test_shortest_path_leads_out_of_a_pocket_that_single_detours_lead_into():
+    # Two cylinders 1.8 m apart: the payload (1 m across) does not fit between them, and the
+    # pocket in front of the gap is a dead end. Going round one cylinder alone ignores that.
+    cylinders = np.array([[0.0, 0.9], [0.0, -0.9]], np.float32)
+    goal = np.float32([5.0, 0.0])
+    pocket = np.float32([-1.2, 0.1])  # off the middle, where both ways round tie
+    one_by_one = float(routes.around_obstacles(pocket, goal, cylinders))
+    shortest = _shortest(pocket, goal, cylinders)
+    # Out and round the pair: through a point past either cylinder's far edge at least.
+    edge = 0.9 + CLEAR * SLIVER
+    round_pair = np.hypot(1.2, edge) + np.hypot(5.0, edge)
+    assert shortest > round_pair > one_by_one + 1.0
+    # Heading along the route leads out of the pocket, round the upper cylinder (the nearer
+    # way), and shortens the route; straight at the goal would be into the gap.
+    lead = _lead(pocket, goal, cylinders)
+    assert lead[1] > 0.9
+    assert _shortest(pocket + 0.05 * lead, goal, cylinders) < shortest - 0.04
+    # Nearly continuous across the pocket's mouth and the band where the straight line gets
+    # blocked: it changes no faster than the position, but for steps of about 1 cm where a
+    # first leg through a sliver starts or stops seeing a corner.
+    ys = np.linspace(-4.0, 4.0, 801)
+    lengths = np.array([_shortest([-2.5, y], goal, cylinders) for y in ys])
+    steps = np.abs(np.diff(lengths)) - np.diff(ys)
+    assert np.all(steps <= 0.012) and np.mean(steps > 1e-3) < 0.01
+    # Far to one side the straight line is clear.
+    np.testing.assert_allclose(lengths[0], np.hypot(7.5, 4.0), rtol=1e-6)
+
+
+def test_shortest_path_goes_round_the_side_that_the_wall_leaves_open():
+    # A cylinder 1.35 m from the top wall: the payload (its centre 1 m from the cylinder's and
+    # 0.5 m from the wall) cannot pass above it. From above its centre line the shorter way
+    # round is over the top, so the route must be the longer one below.
+    cylinders = np.array([[0.0, 3.5]], np.float32)
+    pos, goal = np.float32([-4.0, 4.0]), np.float32([4.0, 4.0])
+    over_the_top = float(routes.around_disc(pos, goal, cylinders[0], CLEAR))
+    below = 2 * np.hypot(4.0, 4.0 - 3.5 + CLEAR * SLIVER)  # through the lowest point
+    length = _shortest(pos, goal, cylinders)
+    assert length > below > over_the_top + 0.3
+    # The corners above the cylinder are out of the arena and count for nothing.
+    corners, to_goal = routes.cylinder_graph(goal, cylinders)
+    above = np.asarray(corners)[:, 1] > 4.85 - geo.PAYLOAD_RADIUS
+    assert above.any() and np.all(np.isinf(np.asarray(to_goal)[above]))
+    # Without cylinders: the straight distance.
+    none = np.zeros((0, 2), np.float32)
+    np.testing.assert_allclose(_shortest([-4.0, 1.0], [4.0, -1.0], none), np.hypot(8, 2), rtol=1e-6)
