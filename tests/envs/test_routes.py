@@ -1,5 +1,6 @@
 """The route lengths that "progress" and "push" measure progress along, checked by hand."""
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -107,13 +108,23 @@ def test_around_obstacles_is_the_longest_single_detour_and_leads_round():
     assert float(geo.safe_norm(jnp.asarray(GOAL - at))) < with_gate
 
 
+# Jitted once per cylinder count: eager calls of the route cost a second each on a busy machine.
+_route = jax.jit(routes.shortest_path)
+_routes_along = jax.jit(jax.vmap(routes.shortest_path, in_axes=(0, None, None)))
+_heading = jax.jit(
+    lambda pos, goal, cylinders: routes.heading(
+        lambda at: routes.shortest_path(at, goal, cylinders), pos
+    )[0]
+)
+
+
 def _shortest(pos, goal, cylinders):
-    return float(routes.shortest_path(np.float32(pos), np.float32(goal), np.float32(cylinders)))
+    return float(_route(np.float32(pos), np.float32(goal), np.float32(cylinders)))
 
 
 def _lead(pos, goal, cylinders):
     """The unit direction in which `shortest_path` falls fastest at `pos`."""
-    return np.asarray(routes.heading(lambda at: routes.shortest_path(at, goal, cylinders), pos)[0])
+    return np.asarray(_heading(np.float32(pos), np.float32(goal), np.float32(cylinders)))
 
 
 CLEAR = routes.PAYLOAD_CLEARANCE  # 1 m: cylinder and payload radii
@@ -167,7 +178,8 @@ def test_shortest_path_leads_out_of_a_pocket_that_single_detours_lead_into():
     # blocked: it changes no faster than the position, but for steps of about 1 cm where a
     # first leg through a sliver starts or stops seeing a corner.
     ys = np.linspace(-4.0, 4.0, 801)
-    lengths = np.array([_shortest([-2.5, y], goal, cylinders) for y in ys])
+    line = np.stack([np.full_like(ys, -2.5), ys], axis=-1).astype(np.float32)
+    lengths = np.asarray(_routes_along(line, goal, cylinders), np.float64)
     steps = np.abs(np.diff(lengths)) - np.diff(ys)
     assert np.all(steps <= 0.012) and np.mean(steps > 1e-3) < 0.01
     # Far to one side the straight line is clear.
