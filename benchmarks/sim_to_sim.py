@@ -21,14 +21,16 @@ from benchmarks.paper.beyond import SIM_TO_SIM_ROOT as ROOT
 from benchmarks.paper.records import ROOT as GRID_ROOT
 from jaxswarm.files import write_json_atomically
 
-# One IC and one GSP cell per obstacle set, of those whose policies were at hand.
+# Per obstacle set, the grid cells whose policies were at hand: DQN's IC and GSP, the preset's
+# best algorithm, on 4 cylinders and the gate; on 2 cylinders the two GSP cells of the
+# continuous-action learners (the IC cells' checkpoints were not kept).
 CELLS = (
-    "table1-ddpg-ic-2-n4",
     "table1-ddpg-gsp-2-n4",
-    "table1-ddqn-ic-4-n4",
-    "table1-ddqn-gsp-4-n4",
-    "table1-ddqn-ic-gate-n4",
-    "table1-ddqn-gsp-gate-n4",
+    "table1-td3-gsp-2-n4",
+    "table1-dqn-ic-4-n4",
+    "table1-dqn-gsp-4-n4",
+    "table1-dqn-ic-gate-n4",
+    "table1-dqn-gsp-gate-n4",
 )
 
 

@@ -2,9 +2,11 @@
 
 The "progress" and "push" rewards pay the change of a route length. Straight at the goal, the
 route ignores the obstacles, and a payload pressed against a cylinder or the gate's wall earns
-as much for pushing into it as for going round. The routes here are lower bounds of the true
-shortest path for the aggregate's bounding disc, cheap enough for every tick and continuous in
-the position, so that the reward has no jumps to exploit.
+as much for pushing into it as for going round. `gate_waypoint` and `around_obstacles` are lower
+bounds of the true shortest path for the aggregate's bounding disc, cheap enough for every tick
+and continuous in the position, so that the reward has no jumps to exploit. `shortest_path` goes
+round every cylinder at once, on polygons (within 8% of the arcs, with steps of about a
+centimetre), and costs a visibility graph a tick.
 """
 
 import jax
@@ -162,10 +164,10 @@ def shortest_path(
     clear, else to a corner in sight and on along the corners.
 
     Unlike `around_obstacles`, it knows where two or more cylinders close a passage, so the
-    route leads out of the pocket between them instead of into it. A `pos` that has pressed
-    into a clearance disc (the payload fits closer than the aggregate's bounding disc) may
-    leave along any segment that goes no deeper into that disc. If it sees no corner at all
-    (wedged where discs overlap), the straight distance stands in.
+    route leads out of the pocket between them instead of into it. A `pos` pressed a little
+    into a clearance disc (contacts leave a small overlap) may leave along any segment that goes
+    no deeper into that disc. If it sees no corner at all (only where discs overlap, which the
+    payload does not reach), the straight distance stands in.
 
     `graph`: cylinder_graph(goal, cylinders), when the caller reuses it for several positions.
     """
