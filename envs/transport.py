@@ -3,7 +3,8 @@
 Observation of robot i, (31,) float32, in robot i's frame (x along its heading):
   [0:2]   robot -> goal vector / 15 m        (the farthest start is ~14 m away: values in ~[-1, 1])
   [2:4]   robot -> payload vector / 0.6 m    (a unit vector: the grip ring's radius is 0.6 m)
-  [4]     |payload -> goal| / 15 m
+  [4]     |payload -> goal| / 15 m (redundant: [0:4] fix it). With params.stall_input, instead
+          how long the payload has stood still: min(ticks moved < 1 mm each / 100, 1)
   [5:7]   own wheel speeds (left, right) / 10 cm/s
   [7:31]  24 proximity readings in [0, 1], the payload-facing ones (+-60 deg) zeroed
 Action, (N, 2) float32: the change of (left, right) wheel speed this tick, cm/s, clipped to
@@ -74,6 +75,16 @@ class EnvParams:
     progress_route: str = struct.field(pytree_node=False, default="straight")
     proximity_model: str = struct.field(pytree_node=False, default="argos")
     proximity_reduction: str = struct.field(pytree_node=False, default="mean")
+    # A reactive policy whose aggregate ends up pressed still against an obstacle sees the same
+    # observation every tick and so stays there. With this, observation slot 4 (the payload's
+    # distance to the goal, which slots 0-3 already fix) counts the ticks it has stood still.
+    stall_input: bool = struct.field(pytree_node=False, default=False)
+
+
+# The payload "stands still" on a tick it moves less than this (full speed is 1 cm a tick), and
+# observation slot 4 reaches 1 after this many such ticks in a row.
+STALL_STEP = 1e-3  # metres
+STALL_TICKS = 100
 
 
 @struct.dataclass
@@ -86,6 +97,9 @@ class EnvState:
     fail_tick: jax.Array  # (N,) int32, tick at which the robot fails (layouts.NEVER if not)
     layout: layouts.Layout
     time: jax.Array  # () int32, ticks since reset
+    # () int32, ticks in a row the payload moved less than STALL_STEP; only with stall_input
+    # (None otherwise, so that states and checkpoints without it keep their leaves).
+    stall: jax.Array | None = None
 
 
 @struct.dataclass
@@ -231,6 +245,7 @@ class CollectiveTransport:
             fail_tick=fail_tick,
             layout=layouts.Layout(cylinders=cylinders, gate_lo=gate_lo, gate_hi=gate_hi),
             time=jnp.zeros((), jnp.int32),
+            stall=jnp.zeros((), jnp.int32) if params.stall_input else None,
         )
 
     # ----------------------------------------------------------------------------------------
@@ -263,6 +278,12 @@ class CollectiveTransport:
         to_goal = geo.rotate(goal - state.robot_pos, -heading) / POSITION_SCALE
         to_payload = geo.rotate(state.payload_pos - state.robot_pos, -heading) / geo.RING_RADIUS
         distance = jnp.linalg.norm(goal - state.payload_pos) / POSITION_SCALE
+        if params.stall_input:
+            if state.stall is None:
+                raise ValueError(
+                    "stall_input=True needs a state reset with it (its `stall` count is None)"
+                )
+            distance = jnp.minimum(state.stall / STALL_TICKS, 1.0)
         obs = jnp.concatenate(
             [
                 to_goal,
@@ -387,6 +408,9 @@ class CollectiveTransport:
             wheel_speed=wheels,
             time=state.time + 1,
         )
+        if state.stall is not None:
+            still = geo.safe_norm(payload_pos - state.payload_pos) < STALL_STEP
+            next_state = next_state.replace(stall=jnp.where(still, state.stall + 1, 0))
         return next_state, heading_change, attached
 
     def _obstacles(self, state, attached, include_failed=True):

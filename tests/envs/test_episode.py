@@ -160,3 +160,39 @@ def test_full_gate_opening_gives_no_gate_pieces(gate_resets):
     assert clearance.min() >= 0.0
     # With the default 4 m opening both pieces exist.
     assert np.all(state_default.layout.gate_hi > state_default.layout.gate_lo)
+
+
+def test_stall_input_counts_the_ticks_the_payload_stands_still():
+    from jaxswarm.envs import transport
+
+    env = CollectiveTransport(num_robots=4, obstacles="0")
+    plain = env.default_params
+    stalling = plain.replace(stall_input=True)
+    step = jax.jit(env.step_no_reset, static_argnums=2)
+    obs, state = env.reset(jax.random.key(0), stalling)
+    assert int(state.stall) == 0 and np.all(np.asarray(obs[:, 4]) == 0.0)
+    # Robots facing the payload's centre push against each other: it stands still.
+    zero = np.zeros((4, 2), np.float32)
+    for _ in range(5):
+        obs, state, *_ = step(state, zero + 1.0, stalling)
+    assert int(state.stall) == 5
+    np.testing.assert_allclose(obs[:, 4], 5 / transport.STALL_TICKS)
+    # All facing +x at full speed, it moves about 5 mm a tick and the count starts again.
+    state = state.replace(robot_heading=np.zeros(4, np.float32), wheel_speed=zero + 10.0)
+    obs, state, *_ = step(state, zero, stalling)
+    assert int(state.stall) == 0 and np.all(np.asarray(obs[:, 4]) == 0.0)
+    # It saturates at 1 after STALL_TICKS still ticks.
+    state = state.replace(stall=np.int32(3 * transport.STALL_TICKS), wheel_speed=zero)
+    obs, state, *_ = step(state, zero, stalling)
+    np.testing.assert_allclose(obs[:, 4], 1.0)
+    # Without it: slot 4 is the payload's distance to the goal / 15 m, and the state has no
+    # count (no extra leaf, so checkpoints written without it still restore).
+    obs, state = env.reset(jax.random.key(0), plain)
+    assert state.stall is None
+    distance = np.linalg.norm(np.asarray(plain.goal) - np.asarray(state.payload_pos)) / 15.0
+    np.testing.assert_allclose(obs[:, 4], distance, rtol=1e-6)
+    _, with_count = env.reset(jax.random.key(0), stalling)
+    assert len(jax.tree.leaves(with_count)) == len(jax.tree.leaves(state)) + 1
+    # A state reset without the count cannot be observed with it: a clear error.
+    with pytest.raises(ValueError, match="stall_input"):
+        env.step_no_reset(state, zero, stalling)
