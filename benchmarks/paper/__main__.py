@@ -68,7 +68,8 @@ def main(argv=None):
         counted, ratio = pace(load_results(args.root), every)
         if ratio is not None and args.ticks is None and args.seeds is None:
             print(
-                f"the {counted} cells run so far took {ratio:.1f}x their estimates: at that pace "
+                f"the {counted} cells run so far without a note of other work beside them took "
+                f"{ratio:.1f}x their estimates: at that pace "
                 f"{total * ratio / 3600:.1f} h",
                 flush=True,
             )

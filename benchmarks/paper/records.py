@@ -102,9 +102,14 @@ def load_results(root=ROOT):
 def pace(results, cells_run):
     """Measured training seconds of the cells of `cells_run` that have a record, over their
     estimates (cells.estimate_seconds): -> (cells counted, ratio), ratio None when none has run.
-    The measured time includes the selection scorings and the final evaluations, which the
-    estimate leaves out, and the machine's speed has varied about 3x between days."""
-    done = [c for c in cells_run if "train_wall_s" in results.get(c["name"], {})]
+    A cell timed beside other work (its record has a `train_wall_note`) says nothing about the
+    grid's own pace and is left out. The machine's speed has varied about 3x between days."""
+    done = [
+        c
+        for c in cells_run
+        if "train_wall_s" in results.get(c["name"], {})
+        and not results[c["name"]].get("train_wall_note")
+    ]
     if not done:
         return 0, None
     measured = sum(results[c["name"]]["train_wall_s"] for c in done)

@@ -89,6 +89,9 @@ def test_the_pace_compares_the_cells_run_with_their_estimates():
     counted, ratio = records.pace(results, [first, second])
     assert counted == 1 and ratio == pytest.approx(3.0)
     assert records.pace({}, [first]) == (0, None)
+    # A cell timed beside other work does not count.
+    results[second["name"]] = {"train_wall_s": 1.0, "train_wall_note": "beside a lever run"}
+    assert records.pace(results, [first, second]) == (1, pytest.approx(3.0))
 
 
 def test_a_cell_that_chose_its_policies_records_which_and_the_last_iterates(tmp_path):
