@@ -200,3 +200,15 @@ def test_a_report_on_a_scratch_root_leaves_the_readmes_alone(tmp_path, monkeypat
     )
     report.write_report(str(tmp_path))
     assert os.path.isfile(tmp_path / "RESULTS.md")
+
+
+def test_a_cell_timed_beside_other_work_is_marked_in_the_strong_table():
+    with open(os.path.join(readme_figures.STRONG, "table1-dqn-ic-4-n4.json")) as f:
+        quiet = json.load(f)
+    busy = dict(quiet, name="busy", train_wall_note="trained beside a lever run")
+    quiet = {k: v for k, v in quiet.items() if k != "train_wall_note"}
+    block = readme_figures._strong_block({"quiet": quiet, "busy": busy})
+    rows = [line for line in block.splitlines() if line.startswith("| DQN-IC")]
+    assert rows[0].endswith(f"| {quiet['train_wall_s'] / 60:.1f} |")
+    assert rows[1].endswith(f"| {busy['train_wall_s'] / 60:.1f} * |")
+    assert "\n* trained beside a lever run.\n" in block
