@@ -59,7 +59,9 @@ class MjxSettings:
 
 @struct.dataclass
 class MjxState(EnvState):
-    payload_velocity: jax.Array  # (3,) float32: vx, vy (m/s, world frame), yaw rate (rad/s)
+    # (3,) float32: vx, vy (m/s, world frame), yaw rate (rad/s). Keyword-only, as it follows
+    # EnvState's fields with defaults.
+    payload_velocity: jax.Array = struct.field(kw_only=True)
 
 
 def _scene_xml(num_robots, num_cylinders, has_gate, settings: MjxSettings, timestep: float):
@@ -253,4 +255,4 @@ class MjxTransport(CollectiveTransport):
             wheel_speed=wheels,
             time=state.time + 1,
         )
-        return next_state, heading_change, attached
+        return self._count_stall(state, next_state), heading_change, attached

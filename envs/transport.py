@@ -408,10 +408,14 @@ class CollectiveTransport:
             wheel_speed=wheels,
             time=state.time + 1,
         )
-        if state.stall is not None:
-            still = geo.safe_norm(payload_pos - state.payload_pos) < STALL_STEP
-            next_state = next_state.replace(stall=jnp.where(still, state.stall + 1, 0))
-        return next_state, heading_change, attached
+        return self._count_stall(state, next_state), heading_change, attached
+
+    def _count_stall(self, state, next_state):
+        """next_state with its stall count (EnvState.stall) carried on, if it has one."""
+        if state.stall is None:
+            return next_state
+        still = geo.safe_norm(next_state.payload_pos - state.payload_pos) < STALL_STEP
+        return next_state.replace(stall=jnp.where(still, state.stall + 1, 0))
 
     def _obstacles(self, state, attached, include_failed=True):
         layout = state.layout
