@@ -157,7 +157,14 @@ def cylinder_graph(goal, cylinders, clearance=PAYLOAD_CLEARANCE, corners=POLYGON
 
 
 def shortest_path(
-    pos, goal, cylinders, graph=None, clearance=PAYLOAD_CLEARANCE, corners=POLYGON_CORNERS
+    pos,
+    goal,
+    cylinders,
+    graph=None,
+    gate_lo=None,
+    gate_hi=None,
+    clearance=PAYLOAD_CLEARANCE,
+    corners=POLYGON_CORNERS,
 ):
     """() length of the shortest path from `pos` to `goal` round every cylinder's clearance disc
     (each disc as its circumscribed polygon, `cylinder_graph`): straight when the segment is
@@ -170,6 +177,7 @@ def shortest_path(
     payload does not reach), the straight distance stands in.
 
     `graph`: cylinder_graph(goal, cylinders), when the caller reuses it for several positions.
+    gate_lo, gate_hi (2, 2), or None for no gate: never shorter than the gate's own route.
     """
     if graph is None:
         graph = cylinder_graph(goal, cylinders, clearance, corners)
@@ -188,4 +196,7 @@ def shortest_path(
     straight = geo.safe_norm(goal - pos)
     via = jnp.where(jax.vmap(visible)(nodes), geo.safe_norm(nodes - pos) + to_goal, jnp.inf)
     route = jnp.minimum(jnp.where(visible(goal), straight, jnp.inf), jnp.min(via, initial=jnp.inf))
-    return jnp.where(jnp.isfinite(route), route, straight)
+    route = jnp.where(jnp.isfinite(route), route, straight)
+    if gate_lo is not None:
+        route = jnp.maximum(route, gate_waypoint(pos, goal, gate_lo, gate_hi)[1])
+    return route

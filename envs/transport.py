@@ -452,10 +452,7 @@ class CollectiveTransport:
         if params.progress_route == "shortest_path":
 
             def length(at):
-                route = routes.shortest_path(at, goal, layout.cylinders, graph)
-                if self.has_gate:
-                    route = jnp.maximum(route, routes.gate_waypoint(at, goal, *gate)[1])
-                return route
+                return routes.shortest_path(at, goal, layout.cylinders, graph, *gate)
 
             return routes.heading(length, pos)
         target, distance = goal, geo.safe_norm(goal - pos)
