@@ -9,6 +9,8 @@ from .dqn import DQNConfig, make_dqn
 from .exploration import (
     epsilon_greedy,
     gaussian_noise,
+    held_epsilon_greedy,
+    hold_reset,
     linear_epsilon,
     ou_init,
     ou_reset,
@@ -48,6 +50,8 @@ __all__ = [
     "epsilon_greedy",
     "gaussian_noise",
     "gsp_reward",
+    "held_epsilon_greedy",
+    "hold_reset",
     "linear_epsilon",
     "make_ddpg",
     "make_dqn",

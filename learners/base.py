@@ -23,7 +23,9 @@ class LearnerState:
     target_params: chex.ArrayTree  # same structure as params
     opt_state: chex.ArrayTree  # optax state(s), same top-level keys as params
     step: jax.Array  # () int32, learning iterations (updates) done so far
-    noise: jax.Array  # (num_actors, A) float32 OU state (zeros if Gaussian); (num_actors, 0) DQN
+    # (num_actors, A) float32 OU state (zeros if Gaussian); DQN: (num_actors, 0), or with
+    # held exploration (num_actors, 2), each actor's held action and the ticks it has left
+    noise: jax.Array
 
 
 class Learner(NamedTuple):

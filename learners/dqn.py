@@ -16,7 +16,7 @@ from .base import (
     check_range,
     global_norm,
 )
-from .exploration import epsilon_greedy, linear_epsilon
+from .exploration import epsilon_greedy, held_epsilon_greedy, hold_reset, linear_epsilon
 from .losses import LOSS_KINDS, double_q_learning_td_error, q_learning_td_error, td_loss
 from .networks import DQN_HIDDEN, QNetwork
 from .replay import Transition
@@ -44,6 +44,10 @@ class DQNConfig:
         lr_anneal: whether the training loop sets ``lr_anneal_steps`` to the run's updates;
             None follows the run's own ``lr_anneal`` (a per-algorithm choice of a preset).
         layer_norm: LayerNorm in the Q network's hidden layers (not in the paper).
+        hold_exponent: None explores epsilon-greedy, one random action a tick (the paper);
+            a number > 1 holds each random action for n ticks, P(n) ~ n**-hold_exponent up to
+            `max_hold` (``exploration.held_epsilon_greedy``; not in the paper).
+        max_hold: the longest hold, ticks.
     """
 
     gamma: float = 0.99997
@@ -61,6 +65,8 @@ class DQNConfig:
     lr_anneal_steps: int | None = None
     lr_anneal: bool | None = None
     layer_norm: bool = False
+    hold_exponent: float | None = None
+    max_hold: int = 100
 
     def __post_init__(self):
         check_range("gamma", self.gamma, 0.0, 1.0, low_open=True)
@@ -82,6 +88,9 @@ class DQNConfig:
                 f"lr_anneal_steps={self.lr_anneal_steps!r} is out of range; allowed None or >= 1"
             )
         check_choice("loss", self.loss, LOSS_KINDS)
+        if self.hold_exponent is not None:
+            check_range("hold_exponent", self.hold_exponent, 1.0, float("inf"), low_open=True)
+        check_range("max_hold", self.max_hold, 1, float("inf"), high_open=True)
         if self.max_grad_norm is not None:
             check_range("max_grad_norm", self.max_grad_norm, 0.0, float("inf"), low_open=True)
 
@@ -115,6 +124,7 @@ def make_dqn(config: DQNConfig, obs_dim: int, num_actions: int = 9) -> Learner:
     """
     network = QNetwork(num_actions=num_actions, hidden=config.hidden, layer_norm=config.layer_norm)
     optimizer = make_optimizer(config.lr, config.max_grad_norm, config.lr_anneal_steps)
+    holds = config.hold_exponent
 
     def init(key: jax.Array, obs_example: jax.Array, num_actors: int) -> LearnerState:
         assert obs_example.shape == (obs_dim,), f"obs_example {obs_example.shape} != ({obs_dim},)"
@@ -124,7 +134,8 @@ def make_dqn(config: DQNConfig, obs_dim: int, num_actions: int = 9) -> Learner:
             target_params=params,
             opt_state=optimizer.init(params),
             step=jnp.zeros((), jnp.int32),
-            noise=jnp.zeros((num_actors, 0), jnp.float32),
+            # the holds of held_epsilon_greedy; none without them
+            noise=jnp.zeros((num_actors, 0 if holds is None else 2), jnp.float32),
         )
 
     def epsilon(state: LearnerState) -> jax.Array:
@@ -142,11 +153,17 @@ def make_dqn(config: DQNConfig, obs_dim: int, num_actions: int = 9) -> Learner:
         if not explore:
             return policy(state, obs), state
         q_values = network.apply(state.params, obs)
-        return epsilon_greedy(key, q_values, epsilon(state)), state
+        if holds is None:
+            return epsilon_greedy(key, q_values, epsilon(state)), state
+        action, hold = held_epsilon_greedy(
+            key, q_values, epsilon(state), state.noise, holds, config.max_hold
+        )
+        return action, state.replace(noise=hold)
 
     def reset_exploration(state: LearnerState, mask: jax.Array) -> LearnerState:
-        del mask  # epsilon-greedy has no per-episode state
-        return state
+        if holds is None:  # epsilon-greedy has no per-episode state
+            return state
+        return state.replace(noise=hold_reset(state.noise, mask))
 
     def loss_fn(params, target_params, batch: Transition):
         q_tm1 = network.apply(params, batch.obs)

@@ -39,6 +39,53 @@ def epsilon_greedy(key: jax.Array, q_values: jax.Array, epsilon: jax.Array) -> j
     return jnp.where(explore, random, greedy)
 
 
+def held_epsilon_greedy(
+    key: jax.Array,
+    q_values: jax.Array,
+    epsilon: jax.Array,
+    hold: jax.Array,
+    exponent: float,
+    max_hold: int,
+) -> tuple[jax.Array, jax.Array]:
+    """Epsilon-greedy whose random actions last: "ez-greedy" (Dabney et al. 2021).
+
+    A row that is not holding explores with probability `epsilon`: it draws a random action and
+    a duration n in 1..max_hold with P(n) proportional to n**-exponent, and repeats that action
+    for n ticks. Here an action changes the wheel speeds by at most 1 cm/s a tick, so a random
+    action that lasts one tick barely moves a robot off its greedy path; one held for tens of
+    ticks turns or backs it out.
+
+    Args:
+        key: PRNG key.
+        q_values: (B, num_actions).
+        epsilon: () probability that a row which is not holding starts a random action.
+        hold: (B, 2) float32, each row's (held action, ticks it still holds after this one).
+        exponent: the duration's zeta exponent (> 1; larger: shorter holds).
+        max_hold: the longest duration, ticks.
+
+    Returns:
+        (B,) int32 actions and the (B, 2) hold of the next tick.
+    """
+    key_explore, key_action, key_duration = jax.random.split(key, 3)
+    num_rows, num_actions = q_values.shape
+    greedy = jnp.argmax(q_values, axis=-1).astype(jnp.int32)
+    random = jax.random.randint(key_action, (num_rows,), 0, num_actions, jnp.int32)
+    durations = jnp.arange(1, max_hold + 1, dtype=jnp.float32)
+    duration = 1 + jax.random.categorical(
+        key_duration, -exponent * jnp.log(durations), shape=(num_rows,)
+    )
+    holding = hold[:, 1] > 0
+    start = ~holding & (jax.random.uniform(key_explore, (num_rows,)) < epsilon)
+    action = jnp.where(holding, hold[:, 0].astype(jnp.int32), jnp.where(start, random, greedy))
+    left = jnp.where(holding, hold[:, 1] - 1, jnp.where(start, duration - 1, 0))
+    return action, jnp.stack([action.astype(jnp.float32), left.astype(jnp.float32)], axis=-1)
+
+
+def hold_reset(hold: jax.Array, mask: jax.Array) -> jax.Array:
+    """Ends the holds of rows where ``mask`` (B,) is True (their episode ended)."""
+    return hold.at[:, 1].set(jnp.where(mask, 0.0, hold[:, 1]))
+
+
 def ou_init(num_actors: int, action_dim: int) -> jax.Array:
     """Zero Ornstein-Uhlenbeck state: (num_actors, action_dim) float32."""
     return jnp.zeros((num_actors, action_dim), jnp.float32)

@@ -41,11 +41,30 @@ def test_defaults_are_the_papers():
 @pytest.mark.parametrize(
     "field, value",
     [("gamma", 0.0), ("gamma", 1.5), ("lr", -1.0), ("loss", "l3"), ("epsilon_end", 2.0),
-     ("target_update_every", 0), ("hidden", (64, 0)), ("hidden", [64]), ("max_grad_norm", 0.0)],
+     ("target_update_every", 0), ("hidden", (64, 0)), ("hidden", [64]), ("max_grad_norm", 0.0),
+     ("hold_exponent", 1.0), ("max_hold", 0)],
 )  # fmt: skip
 def test_config_validation_names_field(field, value):
     with pytest.raises(ValueError, match=field):
         DQNConfig(**{field: value})
+
+
+def test_held_exploration_lives_in_the_state_and_ends_with_the_episode():
+    plain = make_dqn(DQNConfig(hidden=(8,)), obs_dim=3).init(jax.random.key(0), jnp.zeros(3), 6)
+    assert plain.noise.shape == (6, 0)
+    learner = make_dqn(DQNConfig(hidden=(8,), hold_exponent=1.5, max_hold=20), obs_dim=3)
+    state = learner.init(jax.random.key(0), jnp.zeros(3), 6)
+    assert state.noise.shape == (6, 2)
+    act = jax.jit(learner.act, static_argnums=3)
+    obs = jax.random.normal(jax.random.key(1), (6, 3))
+    first, state = act(jax.random.key(2), state, obs, True)  # epsilon 1 at step 0
+    left = np.asarray(state.noise[:, 1])
+    assert left.max() > 0
+    second, state = act(jax.random.key(3), state, obs, True)
+    holding = left > 0
+    np.testing.assert_array_equal(np.asarray(second)[holding], np.asarray(first)[holding])
+    ended = learner.reset_exploration(state, jnp.ones(6, bool))
+    np.testing.assert_array_equal(ended.noise[:, 1], 0)
 
 
 def test_act_shapes_dtypes_and_epsilon():

@@ -1,4 +1,4 @@
-"""Epsilon schedule, epsilon-greedy, Ornstein-Uhlenbeck and Gaussian noise."""
+"""Epsilon schedule, epsilon-greedy (plain and held), Ornstein-Uhlenbeck and Gaussian noise."""
 
 import jax
 import jax.numpy as jnp
@@ -7,6 +7,8 @@ import numpy as np
 from jaxswarm.learners import (
     epsilon_greedy,
     gaussian_noise,
+    held_epsilon_greedy,
+    hold_reset,
     linear_epsilon,
     ou_init,
     ou_reset,
@@ -31,6 +33,37 @@ def test_epsilon_greedy_extremes():
     random = np.asarray(epsilon_greedy(jax.random.key(1), q, 1.0))
     counts = np.bincount(random, minlength=3)
     assert counts.min() > 250  # ~333 each
+
+
+def test_held_epsilon_greedy_repeats_its_random_actions():
+    rows, max_hold = 4000, 50
+    q = jnp.tile(jnp.array([0.0, 3.0, 1.0]), (rows, 1))
+    step = jax.jit(lambda k, h, eps: held_epsilon_greedy(k, q, eps, h, 2.0, max_hold))
+    idle = jnp.zeros((rows, 2))
+    # epsilon 0: greedy, nobody holds
+    action, hold = step(jax.random.key(0), idle, 0.0)
+    np.testing.assert_array_equal(action, 1)
+    np.testing.assert_array_equal(hold[:, 1], 0)
+    # epsilon 1: every row starts a hold; durations 1..max_hold with P(n) ~ n**-2
+    action, hold = step(jax.random.key(1), idle, 1.0)
+    left = np.asarray(hold[:, 1])
+    np.testing.assert_array_equal(hold[:, 0], action)
+    assert left.min() == 0 and left.max() <= max_hold - 1
+    weights = np.arange(1, max_hold + 1, dtype=float) ** -2.0
+    for n in (1, 2, 3):
+        expected = weights[n - 1] / weights.sum()
+        assert abs(np.mean(left == n - 1) - expected) < 0.03, n
+    # a holding row repeats its action whatever epsilon and the Q values say, counting down
+    again, after = step(jax.random.key(2), hold, 0.0)
+    holding = left > 0
+    np.testing.assert_array_equal(np.asarray(again)[holding], np.asarray(action)[holding])
+    np.testing.assert_array_equal(np.asarray(again)[~holding], 1)
+    np.testing.assert_array_equal(after[:, 1], np.maximum(left - 1, 0))
+    # an ended episode ends its row's hold, and only its row's
+    mask = jnp.arange(rows) % 2 == 0
+    reset = np.asarray(hold_reset(hold, mask))
+    np.testing.assert_array_equal(reset[::2, 1], 0)
+    np.testing.assert_array_equal(reset[1::2], np.asarray(hold)[1::2])
 
 
 def test_ou_step_by_hand_and_statistics():
