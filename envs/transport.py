@@ -15,6 +15,8 @@ Reward, (N,) float32, plus goal_bonus on the arriving tick:
   "progress" = progress_scale * (decrease of the payload-goal distance, metres) - proximity term;
   "push" = progress_scale * ((1 - push_weight) * that decrease + push_weight * the distance robot
   i's wheels drove it towards the goal this tick) - proximity term: credit for its own part.
+  With push_credit "moving", that drive is scaled by the payload's speed as a share of full
+  speed, so robots that press a payload still against an obstacle earn nothing for it.
   Both subtract time_penalty each tick: with a reward that is positive while moving, arriving
   would end the income, and a learner may prefer to circle the goal (we saw it do so).
 terminated: the payload centre is inside the goal disc. truncated: the time limit, not terminated.
@@ -36,6 +38,7 @@ OBSTACLES = ("0", "2", "4", "gate")
 REWARDS = ("paper", "progress", "push")
 PROGRESS_ROUTES = ("straight", "gate_opening", "around_obstacles", "shortest_path")
 PROXIMITY_REDUCTIONS = ("mean", "sum")
+PUSH_CREDITS = ("commanded", "moving")
 NUM_ACTIONS = 9
 POSITION_SCALE = 15.0  # metres
 WHEEL_SCALE = 10.0  # cm/s
@@ -64,6 +67,10 @@ class EnvParams:
     failure_max_tick: int = 2250
     progress_scale: float = 100.0  # reward per metre of progress ("progress", "push" rewards)
     push_weight: float = 0.5  # share of the robot's own push in the "push" reward
+    # What a robot's push is: the travel its wheels command ("commanded"), which pays it for
+    # pressing against an obstacle that holds the payload still; or that travel scaled by the
+    # payload's speed as a share of full speed ("moving"), which pays only a push that moves it.
+    push_credit: str = struct.field(pytree_node=False, default="commanded")
     goal_bonus: float = 0.0  # reward to every robot on the tick the payload reaches the goal
     time_penalty: float = 0.0  # subtracted every tick from the "progress" and "push" rewards
     min_displacement: float = 1e-4  # metres; below it the cosine term is 0
@@ -168,6 +175,7 @@ class CollectiveTransport:
         _check_choice("progress_route", params.progress_route, PROGRESS_ROUTES)
         _check_choice("proximity_model", params.proximity_model, sensors.PROXIMITY_MODELS)
         _check_choice("proximity_reduction", params.proximity_reduction, PROXIMITY_REDUCTIONS)
+        _check_choice("push_credit", params.push_credit, PUSH_CREDITS)
         concrete = {f.name: getattr(params, f.name) for f in dataclasses.fields(params)}
         for name, lo, hi, lo_open in [
             ("max_steps", 1, np.inf, False),
@@ -491,5 +499,8 @@ class CollectiveTransport:
         # Each robot's wheel-commanded travel this tick along the direction its route leads.
         forward = jnp.mean(next_state.wheel_speed, axis=-1) / 100.0 * params.dt
         push = forward * (geo.unit(state.robot_heading) @ direction)
+        if params.push_credit == "moving":
+            full_speed = params.max_wheel_speed / 100.0 * params.dt  # metres a tick
+            push = push * jnp.minimum(geo.safe_norm(displacement) / full_speed, 1.0)
         mixed = (1.0 - params.push_weight) * progress + params.push_weight * push
         return params.progress_scale * mixed - proximity - params.time_penalty

@@ -172,3 +172,38 @@ def test_shortest_path_route_calls_pushing_into_a_dead_end_a_loss():
     a = step(state, zero, straight)[2]
     b = step(state, zero, shortest)[2]
     np.testing.assert_allclose(a, b, atol=1e-5)
+
+
+def test_moving_push_credit_pays_nothing_for_pressing_against_a_cylinder():
+    env = CollectiveTransport(num_robots=NUM_ROBOTS, obstacles="2")
+    step = jax.jit(env.step_no_reset)
+    commanded = env.default_params.replace(reward="push", time_penalty=1.0)
+    moving = commanded.replace(push_credit="moving")
+    zero = np.zeros((NUM_ROBOTS, 2), np.float32)
+    # Every robot drives at the goal (+x) at full speed into a cylinder straight ahead.
+    cylinders = np.array([[-1.8, 0.0], [-4.5, 4.0]], np.float32)
+    state = _placed(env, (-2.9, 0.0), np.zeros(4), 10.0)
+    state = state.replace(layout=state.layout.replace(cylinders=cylinders))
+    for _ in range(20):  # settle against it
+        state = step(state, zero, commanded)[1]
+    _, pressed, paid, _, _, info = step(state, zero, commanded)
+    _, pressed_again, earned, *_ = step(state, zero, moving)
+    np.testing.assert_array_equal(pressed.payload_pos, pressed_again.payload_pos)  # reward only
+    moved = float(np.linalg.norm(pressed.payload_pos - state.payload_pos))
+    assert moved < 2e-3  # held still: full speed is 1 cm a tick
+    # commanded: half the reward is the robots' own drive, +0.5 a tick, though nothing moves
+    want, _, own = _by_hand(commanded, state, pressed, info.final_obs, False)
+    np.testing.assert_allclose(paid, want, atol=2e-4)
+    assert np.all(np.asarray(paid) > -0.75)  # the time penalty is 1, proximity up to 0.2
+    # moving: the same drive, scaled by the payload's share of full speed
+    w = moving.push_weight
+    scaled = want - moving.progress_scale * w * own * (1.0 - moved / 0.01)
+    np.testing.assert_allclose(earned, scaled, atol=2e-4)
+    assert np.all(np.asarray(earned) < -0.9)
+    assert np.all(np.asarray(paid) - np.asarray(earned) > 0.45)
+    # In the open at full speed the two agree.
+    state = _placed(env, (-2.0, -3.0), np.zeros(4), 10.0)
+    state = state.replace(layout=state.layout.replace(cylinders=cylinders))
+    np.testing.assert_allclose(
+        step(state, zero, commanded)[2], step(state, zero, moving)[2], atol=1e-3
+    )
