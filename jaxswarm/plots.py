@@ -9,8 +9,11 @@ from jaxswarm.files import save_figure_atomically
 TRAJECTORIES_DRAWN = 4
 
 
-def save_trajectories(path, result, layouts, params, num=TRAJECTORIES_DRAWN, title=None):
-    """Writes the first `num` test episodes of an EpisodeResult batch to a PNG."""
+def save_trajectories(
+    path, result, layouts, params, num=TRAJECTORIES_DRAWN, title=None, names=None
+):
+    """Writes the first `num` episodes of an EpisodeResult batch to a PNG; `names` (one per
+    episode) label them, "test layout i" by default."""
     episodes = []
     for i in range(min(num, len(result.success))):
         length = max(int(result.length[i]), 1)
@@ -24,7 +27,8 @@ def save_trajectories(path, result, layouts, params, num=TRAJECTORIES_DRAWN, tit
                 goal=tuple(np.asarray(params.goal)),
                 goal_radius=float(params.goal_radius),
                 success=bool(result.success[i]),
-                title=f"test layout {i}: {'reached' if result.success[i] else 'missed'} "
+                title=f"{names[i] if names else f'test layout {i}'}: "
+                f"{'reached' if result.success[i] else 'missed'} "
                 f"in {length} ticks",
             )
         )

@@ -85,6 +85,29 @@ def test_validation_scores_seeds_overlap_and_epsilon_greedy_acting(run_folder, m
     assert exit_info.value.code == 2
 
 
+def test_failures_counts_the_failed_validation_episodes_that_end_still(run_folder, monkeypatch):
+    from benchmarks import failures, validate
+    from jaxswarm import evaluation
+
+    small = evaluation.LayoutSet("validation", 20261216, 0x7A11, 3)
+    monkeypatch.setattr(evaluation, "VALIDATION", small)
+    assert validate.main([run_folder]) == 0
+    solved = _report(run_folder, "validation.json")["per_seed"]
+    counted = {}
+    for threshold in (0.0, float("inf")):  # nothing moves less than 0 m; everything less than inf
+        monkeypatch.setattr(failures, "STILL_METRES", threshold)
+        assert failures.main([run_folder]) == 0
+        counted[threshold] = _report(run_folder, "failures.json")["per_seed"]
+    for seed, rate in solved.items():
+        failed = counted[0.0][seed]["failures"]
+        assert failed == round(3 * (1 - rate))  # the same policies, the same layouts
+        assert counted[0.0][seed]["still"] == 0
+        assert counted[float("inf")][seed]["still"] == failed
+    if any(row["failures"] for row in counted[0.0].values()):
+        assert os.path.isfile(os.path.join(run_folder, "failures.png"))
+    assert failures.main([os.path.dirname(run_folder)]) == 2  # not a run folder
+
+
 def test_a_policy_plays_the_same_layouts_under_mjx_physics(run_folder):
     assert eval_cli.main([run_folder, "--physics", "mjx", "--episodes", "2"]) == 0
     report = _report(run_folder, "eval-obstacles2-robots4-test2-mjx.json")

@@ -1,0 +1,91 @@
+"""How saved runs fail on the validation layouts: still against an obstacle, or still moving.
+
+    python -m benchmarks.failures RUN_DIR [RUN_DIR ...]
+
+For each `jaxswarm.run --out` folder, every seed's reported greedy policy plays the 1000 layouts of
+`evaluation.VALIDATION` (never a test set). Each failed episode is played again in full, and it
+counts as "still" when the payload moved less than `STILL_METRES` over its last `STILL_TICKS`
+ticks: a reactive policy pressed against an obstacle sees the same observation every tick and
+stays there, while one still moving at the time limit is lost or slow. Writes
+RUN_DIR/failures.json and RUN_DIR/failures.png (the first failures of the first seed), and prints
+one line per seed.
+"""
+
+import argparse
+import os
+import sys
+
+import jax
+import numpy as np
+
+from jaxswarm import evaluation
+from jaxswarm.analysis import load_run
+from jaxswarm.files import write_json_atomically
+from jaxswarm.plots import save_trajectories
+
+STILL_TICKS = 1000
+STILL_METRES = 0.2
+DRAWN = 8
+
+
+def failures(folder: str) -> dict:
+    trainer, stacked, seeds = load_run(folder)
+    keys = evaluation.layout_keys(evaluation.VALIDATION)
+    params = trainer.env.check_params(trainer.config.env)
+    score = jax.jit(lambda c: trainer.score(trainer.acting(c), keys).success)
+    record = {"layouts": evaluation.VALIDATION.name, "episodes": int(keys.shape[0])}
+    record.update(still_ticks=STILL_TICKS, still_metres=STILL_METRES, per_seed={})
+    for i, seed in enumerate(seeds):
+        carry = jax.tree.map(lambda x, i=i: x[i], stacked)
+        failed = np.flatnonzero(~np.asarray(score(carry)))
+        policy = trainer.policy(trainer.acting(carry))
+        played = jax.jit(lambda k, p=policy: evaluation.evaluate(trainer.env, params, p, k))
+        result = jax.device_get(played(keys[failed]))
+        path = np.asarray(result.payload_path)  # (failures, max_steps, 2)
+        window = min(STILL_TICKS, path.shape[1])  # a run's time limit may be shorter
+        moved = np.linalg.norm(path[:, -1] - path[:, -window], axis=-1)
+        to_goal = np.linalg.norm(path[:, -1] - np.asarray(params.goal), axis=-1)
+        record["per_seed"][str(seed)] = {
+            "failures": int(failed.size),
+            "still": int(np.sum(moved < STILL_METRES)),
+            "median_goal_distance_m": float(np.median(to_goal)) if failed.size else None,
+        }
+        if i == 0 and failed.size:
+            drawn = keys[failed[:DRAWN]]
+            layouts = jax.vmap(lambda k: trainer.env.reset(k, params)[1].layout)(drawn)
+            save_trajectories(
+                os.path.join(folder, "failures.png"),
+                jax.tree.map(lambda x: x[:DRAWN], result),
+                layouts,
+                params,
+                num=DRAWN,
+                names=[f"validation layout {j}" for j in failed[:DRAWN]],
+                title=f"{os.path.basename(os.path.normpath(folder))}, seed {seed}: "
+                "failed validation layouts",
+            )
+    write_json_atomically(os.path.join(folder, "failures.json"), record)
+    return record
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("runs", nargs="+", help="jaxswarm.run output folders")
+    args = parser.parse_args(argv)
+    for folder in args.runs:
+        if not os.path.isdir(os.path.join(folder, "checkpoints")):
+            print(
+                f"error: {folder} has no checkpoints/ (a jaxswarm.run --out folder)",
+                file=sys.stderr,
+            )
+            return 2
+    for folder in args.runs:
+        for seed, row in failures(folder)["per_seed"].items():
+            print(
+                f"{folder} seed {seed}: {row['failures']} failures of 1000, {row['still']} still, "
+                f"median {row['median_goal_distance_m']} m from the goal"
+            )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
