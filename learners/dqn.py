@@ -124,7 +124,7 @@ def make_dqn(config: DQNConfig, obs_dim: int, num_actions: int = 9) -> Learner:
     """
     network = QNetwork(num_actions=num_actions, hidden=config.hidden, layer_norm=config.layer_norm)
     optimizer = make_optimizer(config.lr, config.max_grad_norm, config.lr_anneal_steps)
-    holds = config.hold_exponent
+    hold_exponent = config.hold_exponent  # None: plain epsilon-greedy
 
     def init(key: jax.Array, obs_example: jax.Array, num_actors: int) -> LearnerState:
         assert obs_example.shape == (obs_dim,), f"obs_example {obs_example.shape} != ({obs_dim},)"
@@ -135,7 +135,7 @@ def make_dqn(config: DQNConfig, obs_dim: int, num_actions: int = 9) -> Learner:
             opt_state=optimizer.init(params),
             step=jnp.zeros((), jnp.int32),
             # the holds of held_epsilon_greedy; none without them
-            noise=jnp.zeros((num_actors, 0 if holds is None else 2), jnp.float32),
+            noise=jnp.zeros((num_actors, 0 if hold_exponent is None else 2), jnp.float32),
         )
 
     def epsilon(state: LearnerState) -> jax.Array:
@@ -153,15 +153,15 @@ def make_dqn(config: DQNConfig, obs_dim: int, num_actions: int = 9) -> Learner:
         if not explore:
             return policy(state, obs), state
         q_values = network.apply(state.params, obs)
-        if holds is None:
+        if hold_exponent is None:
             return epsilon_greedy(key, q_values, epsilon(state)), state
         action, hold = held_epsilon_greedy(
-            key, q_values, epsilon(state), state.noise, holds, config.max_hold
+            key, q_values, epsilon(state), state.noise, hold_exponent, config.max_hold
         )
         return action, state.replace(noise=hold)
 
     def reset_exploration(state: LearnerState, mask: jax.Array) -> LearnerState:
-        if holds is None:  # epsilon-greedy has no per-episode state
+        if hold_exponent is None:  # epsilon-greedy has no per-episode state
             return state
         return state.replace(noise=hold_reset(state.noise, mask))
 
