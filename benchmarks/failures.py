@@ -79,11 +79,13 @@ def main(argv=None) -> int:
             )
             return 2
     for folder in args.runs:
-        for seed, row in failures(folder)["per_seed"].items():
-            print(
-                f"{folder} seed {seed}: {row['failures']} failures of 1000, {row['still']} still, "
-                f"median {row['median_goal_distance_m']} m from the goal"
-            )
+        record = failures(folder)
+        for seed, row in record["per_seed"].items():
+            line = f"{folder} seed {seed}: {row['failures']} failures of {record['episodes']}"
+            if row["failures"]:
+                line += f", {row['still']} still, median {row['median_goal_distance_m']:.1f} m"
+                line += " from the goal"
+            print(line)
     return 0
 
 
