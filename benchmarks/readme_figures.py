@@ -626,8 +626,9 @@ def _strong_block(strong):
     for name, r in strong.items():
         mark = ""
         if r.get("train_wall_note"):  # the time was measured on a busy machine, say so
-            notes.append(r["train_wall_note"])
-            mark = " " + "*" * len(notes)
+            if r["train_wall_note"] not in notes:  # cells with the same note share its number
+                notes.append(r["train_wall_note"])
+            mark = f" ({notes.index(r['train_wall_note']) + 1})"
         per_100 = list(r["per_seed"].values())
         per_1000 = list(r.get("per_seed_1000", {}).values())
         above = all(v > r["scripted_success_rate"] for v in per_100) and all(
@@ -649,7 +650,7 @@ def _strong_block(strong):
             + f"{min(gaps):.0f} | {r['train_wall_s'] / 60:.1f}{mark} |"
         )
         commands.append(f"- {name}: `{from_scratch_command(r)}`")
-    footnotes = "".join(f"\n\n{'*' * (i + 1)} {note}." for i, note in enumerate(notes))
+    footnotes = "".join(f"\n\n({i + 1}) {note}." for i, note in enumerate(notes))
     return (
         "\n".join(lines)
         + footnotes

@@ -206,9 +206,19 @@ def test_a_cell_timed_beside_other_work_is_marked_in_the_strong_table():
     with open(os.path.join(readme_figures.STRONG, "table1-dqn-ic-4-n4.json")) as f:
         quiet = json.load(f)
     busy = dict(quiet, name="busy", train_wall_note="trained beside a lever run")
+    busier = dict(quiet, name="busier", train_wall_note="trained beside two lever runs")
     quiet = {k: v for k, v in quiet.items() if k != "train_wall_note"}
-    block = readme_figures._strong_block({"quiet": quiet, "busy": busy})
+    cells = {"quiet": quiet, "busy": busy, "busier": busier, "busy again": busy}
+    block = readme_figures._strong_block(cells)
     rows = [line for line in block.splitlines() if line.startswith("| DQN-IC")]
-    assert rows[0].endswith(f"| {quiet['train_wall_s'] / 60:.1f} |")
-    assert rows[1].endswith(f"| {busy['train_wall_s'] / 60:.1f} * |")
-    assert "\n* trained beside a lever run.\n" in block
+    minutes = f"{quiet['train_wall_s'] / 60:.1f}"
+    assert rows[0].endswith(f"| {minutes} |")
+    # each note gets a number, and cells with the same note share it
+    assert [row.rsplit("|", 2)[1].strip() for row in rows[1:]] == [
+        f"{minutes} (1)",
+        f"{minutes} (2)",
+        f"{minutes} (1)",
+    ]
+    assert "\n(1) trained beside a lever run.\n" in block
+    assert "\n(2) trained beside two lever runs.\n" in block
+    assert "(3)" not in block
