@@ -7,8 +7,8 @@ For each `jaxswarm.run --out` folder, every seed's reported greedy policy plays 
 counts as "still" when the payload moved less than `STILL_METRES` over its last `STILL_TICKS`
 ticks: a reactive policy pressed against an obstacle sees the same observation every tick and
 stays there, while one still moving at the time limit is lost or slow. Writes
-RUN_DIR/failures.json and RUN_DIR/failures.png (the first failures of the first seed), and prints
-one line per seed.
+RUN_DIR/failures.json and RUN_DIR/failures.png (the first failures of the first seed that
+fails), and prints one line per seed.
 """
 
 import argparse
@@ -35,9 +35,13 @@ def failures(folder: str) -> dict:
     score = jax.jit(lambda c: trainer.score(trainer.acting(c), keys).success)
     record = {"layouts": evaluation.VALIDATION.name, "episodes": int(keys.shape[0])}
     record.update(still_ticks=STILL_TICKS, still_metres=STILL_METRES, per_seed={})
+    picture, drawn_for = os.path.join(folder, "failures.png"), None
     for i, seed in enumerate(seeds):
         carry = jax.tree.map(lambda x, i=i: x[i], stacked)
         failed = np.flatnonzero(~np.asarray(score(carry)))
+        if not failed.size:
+            record["per_seed"][str(seed)] = dict(failures=0, still=0, median_goal_distance_m=None)
+            continue
         policy = trainer.policy(trainer.acting(carry))
         played = jax.jit(lambda k, p=policy: evaluation.evaluate(trainer.env, params, p, k))
         result = jax.device_get(played(keys[failed]))
@@ -48,13 +52,14 @@ def failures(folder: str) -> dict:
         record["per_seed"][str(seed)] = {
             "failures": int(failed.size),
             "still": int(np.sum(moved < STILL_METRES)),
-            "median_goal_distance_m": float(np.median(to_goal)) if failed.size else None,
+            "median_goal_distance_m": float(np.median(to_goal)),
         }
-        if i == 0 and failed.size:
+        if drawn_for is None:  # the picture shows the first seed that fails
+            drawn_for = seed
             drawn = keys[failed[:DRAWN]]
             layouts = jax.vmap(lambda k: trainer.env.reset(k, params)[1].layout)(drawn)
             save_trajectories(
-                os.path.join(folder, "failures.png"),
+                picture,
                 jax.tree.map(lambda x: x[:DRAWN], result),
                 layouts,
                 params,
