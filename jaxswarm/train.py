@@ -420,8 +420,9 @@ def make_train(config: TrainConfig) -> Trainer:
 
     def exploring_policy(carry: TrainCarry):
         """The policy as it acted in training: epsilon-greedy or Gaussian noise at the carry's
-        final exploration level. Ornstein-Uhlenbeck noise (the paper preset's DDPG/TD3) starts
-        afresh every tick: its memory belongs to the training actors, not to this team. GSP's
+        final exploration level. Ornstein-Uhlenbeck noise (the paper preset's DDPG/TD3) and DQN's
+        held random actions start afresh every tick: their memory belongs to the training actors,
+        not to this team. GSP's
         prediction is its deterministic one."""
 
         def act(key, obs, team):
