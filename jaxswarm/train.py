@@ -422,8 +422,7 @@ def make_train(config: TrainConfig) -> Trainer:
         """The policy as it acted in training: epsilon-greedy or Gaussian noise at the carry's
         final exploration level. Ornstein-Uhlenbeck noise (the paper preset's DDPG/TD3) and DQN's
         held random actions start afresh every tick: their memory belongs to the training actors,
-        not to this team. GSP's
-        prediction is its deterministic one."""
+        not to this team. GSP's prediction is its deterministic one."""
 
         def act(key, obs, team):
             x = team_input(carry, obs, team)
