@@ -25,7 +25,14 @@ from benchmarks.paper.cells import (
     table2_cell,
 )
 from benchmarks.paper.claims import relation
-from benchmarks.paper.records import EARLIER, ROOT, SUPERSEDED, load_results, scripted_rates
+from benchmarks.paper.records import (
+    EARLIER,
+    ROOT,
+    SUPERSEDED,
+    BusyNotes,
+    load_results,
+    scripted_rates,
+)
 from benchmarks.paper.running import from_scratch_command
 from jaxswarm.files import write_text_atomically
 
@@ -622,13 +629,8 @@ def _strong_block(strong):
         "| final - best (points) | training (min) |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    commands, notes = [], []
+    commands, busy = [], BusyNotes()  # times measured on a busy machine say so
     for name, r in strong.items():
-        mark = ""
-        if r.get("train_wall_note"):  # the time was measured on a busy machine, say so
-            if r["train_wall_note"] not in notes:  # cells with the same note share its number
-                notes.append(r["train_wall_note"])
-            mark = f" ({notes.index(r['train_wall_note']) + 1})"
         per_100 = list(r["per_seed"].values())
         per_1000 = list(r.get("per_seed_1000", {}).values())
         above = all(v > r["scripted_success_rate"] for v in per_100) and all(
@@ -647,10 +649,10 @@ def _strong_block(strong):
             + " / ".join(f"{100 * v:.1f}" for v in per_1000)
             + f"% | {_pct1(r.get('success_rate_1000'))} | "
             + f"{_pct1(r.get('scripted_success_rate_1000'))} | {'yes' if above else 'no'} | "
-            + f"{min(gaps):.0f} | {r['train_wall_s'] / 60:.1f}{mark} |"
+            + f"{min(gaps):.0f} | {r['train_wall_s'] / 60:.1f}{busy.mark(r)} |"
         )
         commands.append(f"- {name}: `{from_scratch_command(r)}`")
-    footnotes = "".join(f"\n\n({i + 1}) {note}." for i, note in enumerate(notes))
+    footnotes = "".join(f"\n\n{line}" for line in busy.footnotes())
     return (
         "\n".join(lines)
         + footnotes

@@ -140,3 +140,23 @@ def scripted_rates(results, robots=4, layouts="", failures=None):
         if failures is None or record["failures"] == failures:
             rates.setdefault(record["obstacles"], record[key])
     return {o: rates[o] for o in cells.OBSTACLE_SETS if o in rates}
+
+
+class BusyNotes:
+    """Numbered footnotes for the cells whose wall time was measured beside other work: `mark`
+    gives a record's " (k)" (empty for a quiet one), records with the same note share its
+    number, and `footnotes` lists them as "(k) note." lines in the order they were first marked."""
+
+    def __init__(self):
+        self.notes = []
+
+    def mark(self, record):
+        note = record.get("train_wall_note")
+        if not note:
+            return ""
+        if note not in self.notes:
+            self.notes.append(note)
+        return f" ({self.notes.index(note) + 1})"
+
+    def footnotes(self):
+        return [f"({i + 1}) {note}." for i, note in enumerate(self.notes)]

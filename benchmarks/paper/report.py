@@ -39,6 +39,7 @@ from benchmarks.paper.records import (
     STRONG_HISTORY,
     SUPERSEDED,
     SUPERSEDED_WHY,
+    BusyNotes,
     fmt,
     load_results,
     pace,
@@ -616,17 +617,13 @@ def _cells_section(results):
         "| cell | seeds | training wall time (s) | command |",
         "|---|---|---|---|",
     ]
-    notes = []
+    busy = BusyNotes()
     for name, record in sorted(results.items()):
-        mark = ""
-        if record.get("train_wall_note"):
-            notes.append(record["train_wall_note"])
-            mark = " " + "*" * len(notes)
         lines.append(
-            f"| {name} | {len(record['per_seed'])} | {record['train_wall_s']:.0f}{mark} | "
-            f"`{from_scratch_command(record)}` |"
+            f"| {name} | {len(record['per_seed'])} | {record['train_wall_s']:.0f}"
+            f"{busy.mark(record)} | `{from_scratch_command(record)}` |"
         )
-    return lines + [""] + [f"{'*' * (i + 1)} {note}." for i, note in enumerate(notes)]
+    return lines + [line for note in busy.footnotes() for line in ("", note)]
 
 
 def write_report(root):

@@ -406,3 +406,15 @@ def test_the_part_beyond_the_paper_quotes_its_records():
     assert "substeps 10" in text
     section = "\n".join(beyond_section(grid, ctce, s2s))
     assert "## Beyond the paper" in section and "81 / 70 / 90%" in section
+
+
+def test_cells_timed_beside_other_work_share_a_numbered_note_in_the_results():
+    with open(os.path.join(records.ROOT, "table1-dqn-ic-4-n4.json")) as f:
+        quiet = {k: v for k, v in json.load(f).items() if k != "train_wall_note"}
+    busy = dict(quiet, train_wall_note="trained beside a lever run")
+    results = {"a": quiet, "b": busy, "c": dict(quiet, train_wall_note="beside the CI"), "d": busy}
+    lines = report._cells_section(results)
+    seconds = f"{quiet['train_wall_s']:.0f}"
+    walls = [line.split(" | ")[2] for line in lines if line[2:4] in ("a ", "b ", "c ", "d ")]
+    assert walls == [seconds, f"{seconds} (1)", f"{seconds} (2)", f"{seconds} (1)"]
+    assert lines[-3:] == ["(1) trained beside a lever run.", "", "(2) beside the CI."]
