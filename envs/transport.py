@@ -19,7 +19,8 @@ Reward, (N,) float32, plus goal_bonus on the arriving tick:
   speed, so robots that press a payload still against an obstacle earn nothing for it.
   Both subtract time_penalty each tick: with a reward that is positive while moving, arriving
   would end the income, and a learner may prefer to circle the goal (we saw it do so).
-terminated: the payload centre is inside the goal disc. truncated: the time limit, not terminated.
+terminated: the payload centre is inside the goal disc. truncated: the time limit (or, with
+  stall_limit, a payload stood still that long), not terminated.
 State: `EnvState`. Step info: `StepInfo` (final observation before auto-reset, GSP label, ...).
 """
 
@@ -86,6 +87,16 @@ class EnvParams:
     # observation every tick and so stays there. With this, observation slot 4 (the payload's
     # distance to the goal, which slots 0-3 already fix) counts the ticks it has stood still.
     stall_input: bool = struct.field(pytree_node=False, default=False)
+    # Training only: an episode whose payload has stood still this many ticks in a row is
+    # truncated (0: never), so that a policy stuck in a pocket does not fill the replay buffer
+    # with the same transition for the rest of the time limit. Scoring ignores it:
+    # jaxswarm.evaluation always plays the whole time limit.
+    stall_limit: int = struct.field(pytree_node=False, default=0)
+
+    @property
+    def counts_stall(self) -> bool:
+        """Whether states carry the stall count (EnvState.stall)."""
+        return self.stall_input or self.stall_limit > 0
 
 
 # The payload "stands still" on a tick it moves less than this (full speed is 1 cm a tick), and
@@ -104,8 +115,8 @@ class EnvState:
     fail_tick: jax.Array  # (N,) int32, tick at which the robot fails (layouts.NEVER if not)
     layout: layouts.Layout
     time: jax.Array  # () int32, ticks since reset
-    # () int32, ticks in a row the payload moved less than STALL_STEP; only with stall_input
-    # (None otherwise, so that states and checkpoints without it keep their leaves).
+    # () int32, ticks in a row the payload moved less than STALL_STEP; only with stall_input or
+    # stall_limit (None otherwise, so that states and checkpoints without it keep their leaves).
     stall: jax.Array | None = None
 
 
@@ -176,6 +187,11 @@ class CollectiveTransport:
         _check_choice("proximity_model", params.proximity_model, sensors.PROXIMITY_MODELS)
         _check_choice("proximity_reduction", params.proximity_reduction, PROXIMITY_REDUCTIONS)
         _check_choice("push_credit", params.push_credit, PUSH_CREDITS)
+        if not isinstance(params.stall_limit, int) or params.stall_limit < 0:
+            raise ValueError(
+                f"stall_limit={params.stall_limit!r} is not allowed; it must be an integer "
+                ">= 0 (ticks; 0 never cuts an episode short)"
+            )
         concrete = {f.name: getattr(params, f.name) for f in dataclasses.fields(params)}
         for name, lo, hi, lo_open in [
             ("max_steps", 1, np.inf, False),
@@ -253,7 +269,7 @@ class CollectiveTransport:
             fail_tick=fail_tick,
             layout=layouts.Layout(cylinders=cylinders, gate_lo=gate_lo, gate_hi=gate_hi),
             time=jnp.zeros((), jnp.int32),
-            stall=jnp.zeros((), jnp.int32) if params.stall_input else None,
+            stall=jnp.zeros((), jnp.int32) if params.counts_stall else None,
         )
 
     # ----------------------------------------------------------------------------------------
@@ -353,7 +369,14 @@ class CollectiveTransport:
         # With a reward that is positive while moving, arriving ends the income: the bonus makes
         # arriving worth more than circling (0 in the paper, whose reward is negative every tick).
         reward = self._reward(state, next_state, readings, params) + params.goal_bonus * terminated
-        truncated = (next_state.time >= params.max_steps) & ~terminated
+        out_of_time = next_state.time >= params.max_steps
+        if params.stall_limit:
+            if next_state.stall is None:
+                raise ValueError(
+                    "stall_limit > 0 needs a state reset with it (its `stall` count is None)"
+                )
+            out_of_time = out_of_time | (next_state.stall >= params.stall_limit)
+        truncated = out_of_time & ~terminated
         team = self.team_view(next_state, params, readings)
         info = StepInfo(
             final_obs=obs,

@@ -106,6 +106,12 @@ class EpisodeResult:
     robot_path: jax.Array  # (T, N, 2)
 
 
+def scoring_params(params: EnvParams) -> EnvParams:
+    """The params a score plays with: a training run's stall cut (EnvParams.stall_limit) never
+    shortens a scored episode, whose only limit is the time limit."""
+    return params.replace(stall_limit=0)
+
+
 def run_episode(
     env: CollectiveTransport, params: EnvParams, policy, key, stochastic: bool = False
 ) -> EpisodeResult:
@@ -114,6 +120,7 @@ def run_episode(
     A `stochastic` policy takes a key first (StochasticPolicy); its keys come from a stream of
     `key` that the layout does not use, so the layout is the same as a greedy policy's.
     """
+    params = scoring_params(params)
     obs, state = env.reset(key, params)
     team = env.team_view(state, params)
     acting_keys = jax.random.fold_in(key, 0xAC7)
@@ -188,6 +195,7 @@ def outcomes(
     `count` are False and 0.
     """
     keys = test_keys() if keys is None else keys
+    params = scoring_params(params)
     capacity = keys.shape[0]
     num_episodes = capacity if count is None else jnp.asarray(count, jnp.int32)
     slots = max(1, min(slots, capacity))

@@ -196,3 +196,37 @@ def test_stall_input_counts_the_ticks_the_payload_stands_still():
     # A state reset without the count cannot be observed with it: a clear error.
     with pytest.raises(ValueError, match="stall_input"):
         env.step_no_reset(state, zero, stalling)
+
+
+def test_stall_limit_truncates_a_training_episode_but_never_a_scored_one():
+    from jaxswarm import evaluation
+
+    env = CollectiveTransport(num_robots=4, obstacles="0")
+    cut = env.default_params.replace(stall_limit=7, max_steps=40)
+    step = jax.jit(env.step_no_reset, static_argnums=2)
+    obs, state = env.reset(jax.random.key(0), cut)
+    # Robots facing the payload's centre push against each other: it stands still, and the
+    # episode is truncated (not terminated) on the 7th still tick, not before.
+    push = np.ones((4, 2), np.float32)
+    ended = []
+    for _ in range(7):
+        obs, state, _, terminated, truncated, _ = step(state, push, cut)
+        assert not bool(terminated)
+        ended.append(bool(truncated))
+    assert ended == [False] * 6 + [True]
+    # The observation keeps slot 4 as the goal distance: the count is kept, not observed.
+    distance = np.linalg.norm(np.asarray(cut.goal) - np.asarray(state.payload_pos)) / 15.0
+    np.testing.assert_allclose(obs[:, 4], distance, rtol=1e-6)
+    # Without the cut the same ticks run on.
+    plain = cut.replace(stall_limit=0)
+    _, state = env.reset(jax.random.key(0), plain)
+    for _ in range(7):
+        _, state, _, _, truncated, _ = step(state, push, plain)
+        assert not bool(truncated)
+    # A scored episode plays the whole time limit whatever the cut.
+    still = lambda obs, team: np.ones((4, 2), np.float32)
+    result = evaluation.outcomes(env, cut, still, evaluation.test_keys()[:3])
+    assert np.asarray(result.length).tolist() == [40, 40, 40]
+    assert int(evaluation.run_episode(env, cut, still, jax.random.key(1)).length) == 40
+    with pytest.raises(ValueError, match="stall_limit=-1"):
+        env.check_params(cut.replace(stall_limit=-1))
