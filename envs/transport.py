@@ -92,6 +92,11 @@ class EnvParams:
     # with the same transition for the rest of the time limit. Scoring ignores it:
     # jaxswarm.evaluation always plays the whole time limit.
     stall_limit: int = struct.field(pytree_node=False, default=0)
+    # Physics ticks per step: the action holds for this many ticks and the step's reward is
+    # their sum, so that a decision covers more of the arena (at most 1 cm a tick) and a
+    # discount reaches further in ticks. 1 is the paper's: a decision every tick. The time
+    # limit, failures and stall counts stay in ticks.
+    action_repeat: int = struct.field(pytree_node=False, default=1)
 
     @property
     def counts_stall(self) -> bool:
@@ -187,6 +192,11 @@ class CollectiveTransport:
         _check_choice("proximity_model", params.proximity_model, sensors.PROXIMITY_MODELS)
         _check_choice("proximity_reduction", params.proximity_reduction, PROXIMITY_REDUCTIONS)
         _check_choice("push_credit", params.push_credit, PUSH_CREDITS)
+        if not isinstance(params.action_repeat, int) or params.action_repeat < 1:
+            raise ValueError(
+                f"action_repeat={params.action_repeat!r} is not allowed; it must be an integer "
+                ">= 1 (physics ticks per step; 1 acts every tick)"
+            )
         if not isinstance(params.stall_limit, int) or params.stall_limit < 0:
             raise ValueError(
                 f"stall_limit={params.stall_limit!r} is not allowed; it must be an integer "
@@ -295,8 +305,9 @@ class CollectiveTransport:
         # A failed robot has let go: nothing is "payload-facing" for it, but it senses nothing.
         return jnp.where(facing | ~attached[:, None], 0.0, value)
 
-    def _observe(self, state, params):
-        readings = self.readings(state, params)
+    def _observe(self, state, params, readings=None):
+        """-> (obs (N, 31), readings (N, 24)); `readings` of this state, when known already."""
+        readings = self.readings(state, params) if readings is None else readings
         goal = jnp.asarray(params.goal, jnp.float32)
         heading = state.robot_heading
         to_goal = geo.rotate(goal - state.robot_pos, -heading) / POSITION_SCALE
@@ -361,20 +372,43 @@ class CollectiveTransport:
         return obs, state, info.replace(team=team)
 
     def step_no_reset(self, state: EnvState, action, params: EnvParams):
-        """One tick without auto-reset (evaluation uses it); same returns as `step`."""
-        next_state, heading_change, attached = self._move(state, action, params)
-        obs, readings = self._observe(next_state, params)
-        goal = jnp.asarray(params.goal, jnp.float32)
-        terminated = jnp.linalg.norm(next_state.payload_pos - goal) < params.goal_radius
-        # With a reward that is positive while moving, arriving ends the income: the bonus makes
-        # arriving worth more than circling (0 in the paper, whose reward is negative every tick).
-        reward = self._reward(state, next_state, readings, params) + params.goal_bonus * terminated
+        """One step (params.action_repeat ticks of the same action) without auto-reset
+        (evaluation uses it); same returns as `step`."""
+        if params.stall_limit and state.stall is None:
+            raise ValueError(
+                "stall_limit > 0 needs a state reset with it (its `stall` count is None)"
+            )
+        if params.action_repeat == 1:
+            next_state, reward, terminated, heading_change, attached, readings = self._tick(
+                state, action, params
+            )
+        else:
+
+            def tick(carry, _):
+                state, reward, terminated, heading_change = carry
+                ticked, r, term, turn, *_ = self._tick(state, action, params)
+                # A step whose episode ended on an earlier tick stays where it ended.
+                ended = terminated | (state.time >= params.max_steps)
+                if params.stall_limit:
+                    ended = ended | (state.stall >= params.stall_limit)
+                state = jax.tree.map(lambda old, new: jnp.where(ended, old, new), state, ticked)
+                live = ~ended
+                return (
+                    state,
+                    reward + r * live,
+                    terminated | term & live,
+                    heading_change + turn * live,
+                ), None
+
+            zero = jnp.zeros((), jnp.float32)
+            start = (state, jnp.zeros(self.num_robots), jnp.array(False), zero)
+            (next_state, reward, terminated, heading_change), _ = jax.lax.scan(
+                tick, start, None, length=params.action_repeat
+            )
+            attached, readings = self.attached(state), None
+        obs, readings = self._observe(next_state, params, readings)
         out_of_time = next_state.time >= params.max_steps
         if params.stall_limit:
-            if next_state.stall is None:
-                raise ValueError(
-                    "stall_limit > 0 needs a state reset with it (its `stall` count is None)"
-                )
             out_of_time = out_of_time | (next_state.stall >= params.stall_limit)
         truncated = out_of_time & ~terminated
         team = self.team_view(next_state, params, readings)
@@ -387,6 +421,18 @@ class CollectiveTransport:
             payload_pos=next_state.payload_pos,
         )
         return obs, next_state, reward, terminated, truncated, info
+
+    def _tick(self, state, action, params):
+        """One physics tick: -> (state, reward (N,), terminated, heading change, attached,
+        the state's readings)."""
+        next_state, heading_change, attached = self._move(state, action, params)
+        readings = self.readings(next_state, params)
+        goal = jnp.asarray(params.goal, jnp.float32)
+        terminated = jnp.linalg.norm(next_state.payload_pos - goal) < params.goal_radius
+        # With a reward that is positive while moving, arriving ends the income: the bonus makes
+        # arriving worth more than circling (0 in the paper, whose reward is negative every tick).
+        reward = self._reward(state, next_state, readings, params) + params.goal_bonus * terminated
+        return next_state, reward, terminated, heading_change, attached, readings
 
     def _wheels(self, state, action, params):
         """Applies the wheel changes: -> (attached (N,), wheels (N, 2) cm/s, forward speed (N,)

@@ -101,7 +101,9 @@ def test_keys(num_episodes: int = NUM_TEST_EPISODES) -> jax.Array:
 class EpisodeResult:
     success: jax.Array  # () bool, the payload reached the goal within the limit
     length: jax.Array  # () int32, ticks until the end
-    payload_path: jax.Array  # (T, 2) payload centre per tick (frozen after the end)
+    # (T, 2) payload centre per tick (frozen after the end); with params.action_repeat each
+    # step's end stands for all of its ticks
+    payload_path: jax.Array
     heading_path: jax.Array  # (T,) aggregate orientation per tick
     robot_path: jax.Array  # (T, N, 2)
 
@@ -137,7 +139,7 @@ def run_episode(
         freeze = lambda new, old: jax.tree.map(lambda a, b: jnp.where(finished, b, a), new, old)
         obs, state, team = freeze((next_obs, next_state, info.final_team), (obs, state, team))
         success = success | (terminated & ~finished)
-        length = length + (~finished).astype(jnp.int32)
+        length = jnp.where(finished, length, next_state.time)  # ticks, whatever the repeat
         finished = finished | terminated | truncated
         return (obs, state, team, finished, success, length), (
             state.payload_pos,
@@ -146,10 +148,12 @@ def run_episode(
         )
 
     init = (obs, state, team, jnp.array(False), jnp.array(False), jnp.zeros((), jnp.int32))
-    (_, _, _, _, success, length), (path, heading, robots) = jax.lax.scan(
-        tick, init, jnp.arange(int(params.max_steps))
-    )
-    return EpisodeResult(success, length, path, heading, robots)
+    repeat, max_steps = params.action_repeat, int(params.max_steps)
+    steps = -(-max_steps // repeat)  # enough to reach the limit
+    (_, _, _, _, success, length), paths = jax.lax.scan(tick, init, jnp.arange(steps))
+    if repeat > 1:  # one row per tick, each step's end held over its ticks, so `length` indexes
+        paths = jax.tree.map(lambda p: jnp.repeat(p, repeat, axis=0)[:max_steps], paths)
+    return EpisodeResult(success, length, *paths)
 
 
 def evaluate(env, params, policy, keys=None, stochastic: bool = False) -> EpisodeResult:
@@ -227,11 +231,11 @@ def outcomes(
         obs, state, _, terminated, truncated, info = stepped
         team = info.final_team
         t = t + 1
-        ended = (terminated | truncated | (t >= max_steps)) & (episode < num_episodes)
+        ended = (terminated | truncated | (state.time >= max_steps)) & (episode < num_episodes)
         # Ended episodes write their outcome; the others write out of bounds, which is dropped.
         slot_of = jnp.where(ended, episode, capacity)
         success = success.at[slot_of].set(terminated, mode="drop")
-        length = length.at[slot_of].set(t, mode="drop")
+        length = length.at[slot_of].set(state.time, mode="drop")  # ticks, whatever the repeat
         # The ended slots take the next layouts in order (past the last: idle, never written).
         rank = jnp.cumsum(ended) - 1
         episode = jnp.where(ended, next_episode + rank, episode)

@@ -230,3 +230,50 @@ def test_stall_limit_truncates_a_training_episode_but_never_a_scored_one():
     assert int(evaluation.run_episode(env, cut, still, jax.random.key(1)).length) == 40
     with pytest.raises(ValueError, match="stall_limit=-1"):
         env.check_params(cut.replace(stall_limit=-1))
+
+
+def test_action_repeat_steps_the_same_ticks_and_ends_on_the_tick_that_ends_the_episode():
+    from jaxswarm import evaluation
+
+    env = CollectiveTransport(num_robots=4, obstacles="0")
+    key = evaluation.test_keys()[0]
+    once = env.default_params.replace(
+        reward="push", max_wheel_delta=1.0, time_penalty=1.0, max_steps=60
+    )
+    # Two robots push, two hold: the payload moves (all four pushing face each other).
+    action = np.array([[1, 1], [1, 1], [0, 0], [0, 0]], np.float32)
+    step = jax.jit(env.step_no_reset, static_argnums=2)
+    _, state = env.reset(key, once)
+    ticks, rewards = [state], []
+    for _ in range(9):
+        _, state, reward, *_ = step(state, action, once)
+        ticks.append(state)
+        rewards.append(np.asarray(reward))
+    thrice = once.replace(action_repeat=3)
+    _, state = env.reset(key, thrice)
+    for k in range(3):
+        _, state, reward, terminated, _, _ = step(state, action, thrice)
+        assert int(state.time) == 3 * (k + 1) and not bool(terminated)
+        np.testing.assert_allclose(state.payload_pos, ticks[3 * (k + 1)].payload_pos, atol=1e-6)
+        np.testing.assert_allclose(reward, sum(rewards[3 * k : 3 * k + 3]), rtol=1e-5)
+    # A goal reached on tick 8 ends the third step there, with ticks 7 and 8's reward only.
+    reached, before = np.asarray(ticks[8].payload_pos), np.asarray(ticks[7].payload_pos)
+    radius = 0.5 * float(np.linalg.norm(reached - before))
+    goal = {"goal": tuple(map(float, reached)), "goal_radius": radius}
+    once, thrice = once.replace(**goal), thrice.replace(**goal)
+    _, state = env.reset(key, thrice)
+    for _ in range(3):
+        _, state, reward, terminated, truncated, _ = step(state, action, thrice)
+    assert bool(terminated) and not bool(truncated) and int(state.time) == 8
+    np.testing.assert_allclose(state.payload_pos, reached, atol=1e-6)
+    by_tick = [np.asarray(step(ticks[t], action, once)[2]) for t in (6, 7)]
+    np.testing.assert_allclose(reward, sum(by_tick), rtol=1e-5)
+    # Scores count ticks, whatever the repeat.
+    policy = lambda obs, team: action
+    for params in (once, thrice):
+        result = evaluation.outcomes(env, params, policy, key[None])
+        assert bool(result.success[0]) and int(result.length[0]) == 8
+        episode = evaluation.run_episode(env, params, policy, key)
+        assert int(episode.length) == 8 and episode.payload_path.shape == (60, 2)
+    with pytest.raises(ValueError, match="action_repeat=0"):
+        env.check_params(once.replace(action_repeat=0))
