@@ -396,12 +396,11 @@ class CollectiveTransport:
                 return (
                     state,
                     reward + r * live,
-                    terminated | term & live,
+                    terminated | (term & live),
                     heading_change + turn * live,
                 ), None
 
-            zero = jnp.zeros((), jnp.float32)
-            start = (state, jnp.zeros(self.num_robots), jnp.array(False), zero)
+            start = (state, jnp.zeros(self.num_robots), jnp.array(False), jnp.zeros(()))
             (next_state, reward, terminated, heading_change), _ = jax.lax.scan(
                 tick, start, None, length=params.action_repeat
             )
