@@ -57,6 +57,21 @@ GRID_TICKS = {"dqn": 60_000, "ddqn": 60_000, "ddpg": 20_000, "td3": 20_000}
 # about 34 000 ticks, and DQN-IC's scores were still rising at 60 000 (validation 79.8% there,
 # 89.7% at 120 000 for the same seeds: strong-dqn-ic-gate-120k in benchmarks/README.md).
 GATE_TICKS = {"dqn": 120_000, "ddqn": 120_000}
+# The gate's curriculum shrinks the opening every `gate_every` episodes (50 in the strong preset),
+# which a 60 000-tick run finishes after about 34 000 ticks. A shorter run shrinks it that much
+# faster, so that it too trains at the test opening for its last ~40%: table1-ddpg-ic-gate-n4
+# at 20 000 ticks with 50 ended at a 6.2 m opening and never saw the 4 m one it is scored on.
+GATE_EVERY_TICKS = 60_000
+
+
+def gate_every(ticks, preset_every=50):
+    """Episodes between the gate's shrinks for a run of `ticks` (the preset's own from
+    GATE_EVERY_TICKS on)."""
+    if ticks >= GATE_EVERY_TICKS:
+        return preset_every
+    return max(1, round(preset_every * ticks / GATE_EVERY_TICKS))
+
+
 # Chunks between the strong preset's scorings on the selection layouts (`select_every`): ten a
 # run at GRID_TICKS, so DDPG and TD3, with a third of the ticks, are scored every chunk.
 SELECT_EVERY_CHUNKS = {"dqn": 3, "ddqn": 3, "ddpg": 1, "td3": 1}

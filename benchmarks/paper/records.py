@@ -44,6 +44,16 @@ LAST_ITERATE_WHY = (
     "layouts (`select_every`, docs/FIDELITY.md) and the grid reruns them"
 )
 
+# The strong preset's DDPG and TD3 cells on the gate from before their curriculum was paced to
+# their 20 000 ticks (2026-12-18).
+GATE_UNFINISHED = os.path.join("benchmarks", "results", "paper_strong_gate_unfinished")
+GATE_UNFINISHED_WHY = (
+    "trained for 20 000 ticks with the gate's curriculum paced for 60 000 (a shrink every 50 "
+    "episodes): DDPG-IC's training ended at a 6.2 m opening and never saw the 4 m one it is "
+    "scored on, so runs shorter than 60 000 ticks now shrink the gate proportionally faster "
+    "(`benchmarks.paper.cells.gate_every`) and the grid reruns them"
+)
+
 
 @dataclasses.dataclass(frozen=True)
 class Stage:
@@ -59,6 +69,12 @@ class Stage:
 STRONG_HISTORY = (
     Stage(TD3_ANNEALED, "strong, TD3 annealed (5 seeds)", "TD3 annealed", TD3_ANNEALED_WHY),
     Stage(LAST_ITERATE, "strong, last iterate (5 seeds)", "Last iterate", LAST_ITERATE_WHY),
+    Stage(
+        GATE_UNFINISHED,
+        "strong, gate curriculum unfinished (5 seeds)",
+        "Gate curriculum unfinished",
+        GATE_UNFINISHED_WHY,
+    ),
 )
 
 # Cells run at a budget the grid no longer uses, kept as the reason it changed (Table II's).

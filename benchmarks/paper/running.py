@@ -11,6 +11,7 @@ from benchmarks.paper.cells import (
     SELECT_EVERY_CHUNKS,
     cell_seeds,
     cell_ticks,
+    gate_every,
     scoring_every,
 )
 from benchmarks.paper.records import ROOT, cell_path
@@ -64,6 +65,10 @@ def cell_argv(c, ticks, seeds, out):
     select_every = scoring_every(SELECT_EVERY_CHUNKS[c["algo"]], c["algo"], ticks)
     if c.get("preset") == "strong" and select_every != strong_config().select_every:
         argv += ["--set", f"select_every={select_every}"]
+    if c["obstacles"] == "gate" and c.get("preset") == "strong":
+        every = gate_every(ticks, strong_config().gate_every)
+        if every != strong_config().gate_every:
+            argv += ["--set", f"gate_every={every}"]
     for key, value in c["extra"].items():
         argv += ["--set", f"{key}={value}"]
     return argv

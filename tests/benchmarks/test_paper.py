@@ -154,7 +154,11 @@ def test_a_long_cell_is_scored_as_often_as_a_grid_length_one():
     # every 6 at 120 000: ten scorings each.
     assert settings(cylinders) == {"eval_every": "3"}
     assert settings(gate) == {"eval_every": "6", "select_every": "6"}
-    assert settings(by_name["table1-td3-ic-gate-n4"]) == {"eval_every": "3", "select_every": "1"}
+    assert settings(by_name["table1-td3-ic-gate-n4"]) == {
+        "eval_every": "3",
+        "select_every": "1",
+        "gate_every": "17",
+    }
     assert settings(by_name["paper_budget-dqn-ic-2-n4"]) == {"eval_every": "48"}
     # The estimate charges the longer run's extra ticks for training, not for more scorings.
     short, long = cells.estimate_seconds(cylinders), cells.estimate_seconds(gate)
@@ -418,3 +422,19 @@ def test_cells_timed_beside_other_work_share_a_numbered_note_in_the_results():
     walls = [line.split(" | ")[2] for line in lines if line[2:4] in ("a ", "b ", "c ", "d ")]
     assert walls == [seconds, f"{seconds} (1)", f"{seconds} (2)", f"{seconds} (1)"]
     assert lines[-3:] == ["(1) trained beside a lever run.", "", "(2) beside the CI."]
+
+
+def test_a_short_gate_cell_paces_its_curriculum_to_reach_the_test_opening():
+    def curriculum(name):
+        c = next(c for c in cells.grid() if c["name"] == name)
+        argv = running.cell_argv(c, c["ticks"], c["seeds"], "out")
+        sets = [argv[i + 1] for i, a in enumerate(argv) if a == "--set"]
+        return [s for s in sets if s.startswith("gate_every=")]
+
+    # 20 000 ticks: a shrink every 17 episodes, a third of the 60 000-tick preset's 50.
+    assert curriculum("table1-td3-ic-gate-n4") == ["gate_every=17"]
+    assert curriculum("gk-td3-gk-gate-n4") == ["gate_every=17"]
+    # DQN's 120 000 ticks keep the preset's pace; without a gate there is no curriculum.
+    assert curriculum("table1-dqn-ic-gate-n4") == []
+    assert curriculum("table1-td3-ic-2-n4") == []
+    assert cells.gate_every(30_000) == 25 and cells.gate_every(1) == 1
