@@ -6,7 +6,9 @@ For each `jaxswarm.run --out` folder, every seed's reported greedy policy plays 
 `evaluation.VALIDATION` (never a test set). Each failed episode is played again in full, and it
 counts as "still" when the payload moved less than `STILL_METRES` over its last `STILL_TICKS`
 ticks: a reactive policy pressed against an obstacle sees the same observation every tick and
-stays there, while one still moving at the time limit is lost or slow. Writes
+stays there, while one still moving at the time limit is lost or slow. A still one is "frozen"
+when its payload did not move at all on nearly every one of those ticks (`FROZEN_SHARE`): the
+planar step refused every commanded motion as one its contacts could not settle. Writes
 RUN_DIR/failures.json and RUN_DIR/failures.png (the first failures of the first seed that
 fails), and prints one line per seed.
 """
@@ -25,7 +27,20 @@ from jaxswarm.plots import save_trajectories
 
 STILL_TICKS = 1000
 STILL_METRES = 0.2
+# A still failure is "frozen" when the payload did not move at all on this share of those ticks:
+# the planar step rejects a motion its contacts cannot settle and keeps the aggregate where it
+# was (dynamics.resolve_contacts' residual), so a policy that keeps pushing into a pocket never
+# slides along it.
+FROZEN_SHARE = 0.9
 DRAWN = 8
+
+
+def frozen_share(path, window: int) -> np.ndarray:
+    """(E, T, 2) payload paths -> (E,) share of the last `window` ticks on which the payload did
+    not move at all."""
+    path = np.asarray(path)[:, -window - 1 :]
+    step = np.linalg.norm(np.diff(path, axis=1), axis=-1)
+    return np.mean(step == 0.0, axis=1)
 
 
 def failures(folder: str) -> dict:
@@ -34,13 +49,16 @@ def failures(folder: str) -> dict:
     params = trainer.env.check_params(trainer.config.env)
     score = jax.jit(lambda c: trainer.score(trainer.acting(c), keys).success)
     record = {"layouts": evaluation.VALIDATION.name, "episodes": int(keys.shape[0])}
-    record.update(still_ticks=STILL_TICKS, still_metres=STILL_METRES, per_seed={})
+    record.update(still_ticks=STILL_TICKS, still_metres=STILL_METRES, frozen_share=FROZEN_SHARE)
+    record["per_seed"] = {}
     picture, drawn_for = os.path.join(folder, "failures.png"), None
     for i, seed in enumerate(seeds):
         carry = jax.tree.map(lambda x, i=i: x[i], stacked)
         failed = np.flatnonzero(~np.asarray(score(carry)))
         if not failed.size:
-            record["per_seed"][str(seed)] = dict(failures=0, still=0, median_goal_distance_m=None)
+            record["per_seed"][str(seed)] = dict(
+                failures=0, still=0, frozen=0, median_goal_distance_m=None
+            )
             continue
         policy = trainer.policy(trainer.acting(carry))
         played = jax.jit(lambda k, p=policy: evaluation.evaluate(trainer.env, params, p, k))
@@ -49,9 +67,12 @@ def failures(folder: str) -> dict:
         window = min(STILL_TICKS, path.shape[1])  # a run's time limit may be shorter
         moved = np.linalg.norm(path[:, -1] - path[:, -window], axis=-1)
         to_goal = np.linalg.norm(path[:, -1] - np.asarray(params.goal), axis=-1)
+        still = moved < STILL_METRES
+        frozen = still & (frozen_share(path, window) >= FROZEN_SHARE)
         record["per_seed"][str(seed)] = {
             "failures": int(failed.size),
-            "still": int(np.sum(moved < STILL_METRES)),
+            "still": int(np.sum(still)),
+            "frozen": int(np.sum(frozen)),
             "median_goal_distance_m": float(np.median(to_goal)),
         }
         if drawn_for is None:  # the picture shows the first seed that fails
@@ -88,7 +109,8 @@ def main(argv=None) -> int:
         for seed, row in record["per_seed"].items():
             line = f"{folder} seed {seed}: {row['failures']} failures of {record['episodes']}"
             if row["failures"]:
-                line += f", {row['still']} still, median {row['median_goal_distance_m']:.1f} m"
+                line += f", {row['still']} still ({row['frozen']} of them frozen), median "
+                line += f"{row['median_goal_distance_m']:.1f} m"
                 line += " from the goal"
             print(line)
     return 0

@@ -103,6 +103,7 @@ def test_failures_counts_the_failed_validation_episodes_that_end_still(run_folde
         assert failed == round(3 * (1 - rate))  # the same policies, the same layouts
         assert counted[0.0][seed]["still"] == 0
         assert counted[float("inf")][seed]["still"] == failed
+        assert 0 <= counted[float("inf")][seed]["frozen"] <= failed
     if any(row["failures"] for row in counted[0.0].values()):
         assert os.path.isfile(os.path.join(run_folder, "failures.png"))
     assert failures.main([os.path.dirname(run_folder)]) == 2  # not a run folder
@@ -113,3 +114,15 @@ def test_a_policy_plays_the_same_layouts_under_mjx_physics(run_folder):
     report = _report(run_folder, "eval-obstacles2-robots4-test2-mjx.json")
     assert report["physics"] == "mjx" and set(report["per_seed"]) == {"0", "1"}
     assert eval_cli.main([run_folder, "--physics", "bullet"]) == 2
+
+
+def test_a_frozen_payload_is_one_that_did_not_move_at_all():
+    from benchmarks import failures
+
+    ticks = np.arange(11, dtype=np.float32)[:, None] * np.array([1e-4, 0.0], np.float32)
+    still = np.zeros((11, 2), np.float32)
+    half = np.concatenate([ticks[:6], np.repeat(ticks[5:6], 5, axis=0)])
+    shares = failures.frozen_share(np.stack([still, ticks, half]), window=10)
+    np.testing.assert_allclose(shares, [1.0, 0.0, 0.5])
+    # Only the last `window` ticks count.
+    np.testing.assert_allclose(failures.frozen_share(half[None], window=4), [1.0])
