@@ -59,8 +59,9 @@ GRID_TICKS = {"dqn": 60_000, "ddqn": 60_000, "ddpg": 20_000, "td3": 20_000}
 GATE_TICKS = {"dqn": 120_000, "ddqn": 120_000}
 # The gate's curriculum shrinks the opening every `gate_every` episodes (50 in the strong preset),
 # which a 60 000-tick run finishes after about 34 000 ticks. A shorter run shrinks it that much
-# faster, so that it too trains at the test opening for its last ~40%: table1-ddpg-ic-gate-n4
-# at 20 000 ticks with 50 ended at a 6.2 m opening and never saw the 4 m one it is scored on.
+# faster, so that it too trains at the test opening at the end: table1-ddpg-ic-gate-n4 at
+# 20 000 ticks with 50 ended at a 6.2 m opening and never saw the 4 m one it is scored on; with
+# 17 it reached 4 m after 14 000 ticks.
 GATE_EVERY_TICKS = 60_000
 
 
