@@ -51,7 +51,7 @@ def failures(folder: str) -> dict:
     record = {"layouts": evaluation.VALIDATION.name, "episodes": int(keys.shape[0])}
     record.update(still_ticks=STILL_TICKS, still_metres=STILL_METRES, frozen_share=FROZEN_SHARE)
     record["per_seed"] = {}
-    picture, drawn_for = os.path.join(folder, "failures.png"), None
+    picture, pictured = os.path.join(folder, "failures.png"), False
     for i, seed in enumerate(seeds):
         carry = jax.tree.map(lambda x, i=i: x[i], stacked)
         failed = np.flatnonzero(~np.asarray(score(carry)))
@@ -75,8 +75,8 @@ def failures(folder: str) -> dict:
             "frozen": int(np.sum(frozen)),
             "median_goal_distance_m": float(np.median(to_goal)),
         }
-        if drawn_for is None:  # the picture shows the first seed that fails
-            drawn_for = seed
+        if not pictured:  # the picture shows the first seed that fails
+            pictured = True
             drawn = keys[failed[:DRAWN]]
             layouts = jax.vmap(lambda k: trainer.env.reset(k, params)[1].layout)(drawn)
             save_trajectories(

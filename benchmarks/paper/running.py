@@ -62,12 +62,13 @@ def cell_argv(c, ticks, seeds, out):
         argv.append("--failures")
     if c.get("preset"):  # every cell names its preset; the CLI default may change
         argv += ["--preset", c["preset"]]
-    select_every = scoring_every(SELECT_EVERY_CHUNKS[c["algo"]], c["algo"], ticks)
-    if c.get("preset") == "strong" and select_every != strong_config().select_every:
-        argv += ["--set", f"select_every={select_every}"]
-    if c["obstacles"] == "gate" and c.get("preset") == "strong":
-        every = gate_every(ticks, strong_config().gate_every)
-        if every != strong_config().gate_every:
+    if c.get("preset") == "strong":  # only what differs from the preset goes on the command
+        strong = strong_config()
+        select_every = scoring_every(SELECT_EVERY_CHUNKS[c["algo"]], c["algo"], ticks)
+        if select_every != strong.select_every:
+            argv += ["--set", f"select_every={select_every}"]
+        every = gate_every(ticks, strong.gate_every)
+        if c["obstacles"] == "gate" and every != strong.gate_every:
             argv += ["--set", f"gate_every={every}"]
     for key, value in c["extra"].items():
         argv += ["--set", f"{key}={value}"]
