@@ -6,8 +6,16 @@
 For each algorithm and method, the whole training loop (environment, acting, replay, updates,
 GSP) runs `--ticks` ticks with the paper's learner sizes (DQN 64-128, DDPG/TD3 400-300, batch 100,
 one update per tick, one environment of 4 robots per seed) and reports steady-state rates at each
-number of vmapped seeds. `update_gflops` is XLA's own count of one learning iteration's floating
-point operations; `achieved_gflop_per_s` is that times the update rate.
+number of seeds. One seed runs the program the CLI runs (`jaxswarm.run` trains seeds one after
+another, never vmapped); more seeds are vmapped into one program. Either way the carry is donated,
+as the CLI donates it, so that a chunk updates the replay buffer in place instead of copying it.
+
+`update_gflops` is XLA's own count of one learning iteration's floating point operations, averaged
+over a policy-delay cycle: TD3's actor and targets move on every second iteration, and XLA counts
+both branches of a `cond`, so each iteration of the cycle is counted with its step fixed, which
+folds the branch away. `achieved_gflop_per_s` is that times the update rate. Under `vmap` the
+`cond` becomes a select that computes the actor step on every iteration and discards half of
+them, so vmapped TD3 seeds do more arithmetic than they count.
 
 The peak it is set against is measured first, on this machine: `peak_gflop_per_s` is the best
 fp32 rate of XLA's matrix product over chains of products at the update's own shapes (batch x
@@ -33,6 +41,7 @@ from jaxswarm.train import make_train
 SPEC_PEAK_GFLOPS = 330.0  # SPEC section 8's estimate for the two cores, not a measurement
 PEAK_CHAIN = 32  # products per timed chain
 LARGE_SQUARE = 1024
+STEADY_CHUNKS = 3  # timed chunks after the compiling one; the loop's rate is the best of them
 
 
 def _best_seconds(fn, *args, repeats=5):
@@ -74,14 +83,13 @@ def measured_peak(shapes):
     return {"peak_gflop_per_s": max(rates.values()), "peak_shapes": rates}
 
 
-def update_only_rate(trainer, carry, num_updates=200):
+def update_only_rate(trainer, single, num_updates=200):
     """Learning iterations per second alone (single seed): a scan of sample-and-update."""
     from jaxswarm import methods
     from jaxswarm.train import make_learner
 
     config = trainer.config
     learner = make_learner(config, methods.input_dim(config.method, config.num_robots))
-    single = jax.tree.map(lambda x: x[0], carry)
 
     def updates(key, learner_state, replay):
         def one(state, key):
@@ -94,24 +102,31 @@ def update_only_rate(trainer, carry, num_updates=200):
     return num_updates / seconds
 
 
-def update_flops(trainer, carry):
-    """XLA's flop count of one learning iteration on a sampled batch (single seed)."""
+def iteration_flops(trainer, carry, step):
+    """XLA's flop count of the learning iteration that follows `step` (single seed). The step is
+    a constant of the program, so XLA folds the policy-delay `cond` to the branch that runs."""
     from jaxswarm import methods
     from jaxswarm.train import make_learner
 
     config = trainer.config
     learner = make_learner(config, methods.input_dim(config.method, config.num_robots))
+    learner_state = carry.learner.replace(step=jnp.asarray(step, jnp.int32))
 
-    def one(key, learner_state, replay):
+    def one(key, replay):
         batch = replay_sample(key, replay, config.learner.batch_size)
         return learner.update(key, learner_state, batch)
 
-    single = jax.tree.map(lambda x: x[0], carry)
-    compiled = jax.jit(one).lower(jax.random.key(0), single.learner, single.replay).compile()
-    analysis = compiled.cost_analysis()
+    analysis = jax.jit(one).lower(jax.random.key(0), carry.replay).compile().cost_analysis()
     if isinstance(analysis, list):
         analysis = analysis[0]
     return float(analysis.get("flops", float("nan")))
+
+
+def update_flops(trainer, carry):
+    """The mean flop count of one learning iteration over a policy-delay cycle (single seed):
+    TD3 steps its actor on one iteration in two, DDPG and DQN on every one."""
+    delay = getattr(trainer.config.learner, "policy_delay", 1)
+    return float(np.mean([iteration_flops(trainer, carry, step) for step in range(delay)]))
 
 
 def loop_config(algo, method, num_envs):
@@ -128,15 +143,23 @@ def loop_config(algo, method, num_envs):
 
 
 def make_timed_loop(config, num_seeds, num_ticks):
-    """Compiles a chunk of num_ticks ticks for num_seeds vmapped seeds and runs it once.
+    """Compiles a chunk of num_ticks ticks, for one seed as the CLI runs it or for num_seeds
+    vmapped seeds, with the carry donated as in the CLI, and runs it once.
 
     Returns (trainer, timed, first_s): timed() runs the next chunk and returns (carry, seconds);
     first_s is the first chunk's time, compilation included.
     """
     trainer = make_train(config)
-    keys = jax.vmap(jax.random.key)(jnp.arange(num_seeds))
-    carry = jax.jit(jax.vmap(trainer.init))(keys)
-    chunk = jax.jit(jax.vmap(lambda c: trainer.run_chunk(c, num_ticks)))
+
+    def run_chunk(carry):
+        return trainer.run_chunk(carry, num_ticks)
+
+    if num_seeds == 1:
+        carry = jax.jit(trainer.init)(jax.random.key(0))
+    else:
+        carry = jax.jit(jax.vmap(trainer.init))(jax.vmap(jax.random.key)(jnp.arange(num_seeds)))
+        run_chunk = jax.vmap(run_chunk)
+    chunk = jax.jit(run_chunk, donate_argnums=0)
     start = time.perf_counter()
     carry = jax.block_until_ready(chunk(carry))  # compiles, and fills the buffer past one batch
     first_s = time.perf_counter() - start
@@ -153,11 +176,16 @@ def make_timed_loop(config, num_seeds, num_ticks):
 def measure(algo, method, num_seeds, num_ticks, num_envs, peak):
     config = loop_config(algo, method, num_envs)
     trainer, timed, first_s = make_timed_loop(config, num_seeds, num_ticks)
+    # The best of a few chunks, as the update-only rate is the best of a few scans.
     carry, steady_s = timed()
+    for _ in range(STEADY_CHUNKS - 1):
+        carry, seconds = timed()
+        steady_s = min(steady_s, seconds)
     ticks_per_s = num_ticks / steady_s
-    flops = update_flops(trainer, carry)
+    single = carry if num_seeds == 1 else jax.tree.map(lambda x: x[0], carry)
+    flops = update_flops(trainer, single)
     updates_per_s = ticks_per_s * config.updates_per_tick * num_seeds
-    only = update_only_rate(trainer, carry) if num_seeds == 1 else None
+    only = update_only_rate(trainer, single) if num_seeds == 1 else None
     timing = {} if only is None else {
         "update_only_per_s": only, "loop_over_update_only": updates_per_s / only
     }  # fmt: skip

@@ -50,3 +50,48 @@ def test_versus_sb3_alternates_the_two_learners_and_compares_medians(monkeypatch
     assert record["sb3_updates_per_s"] == [20.0, 40.0, 60.0]
     assert len(record["jaxswarm_updates_per_s"]) == 3
     assert record["speedup"] == np.median(record["jaxswarm_updates_per_s"]) / 40.0
+
+
+def _small_config(algo):
+    from jaxswarm.config import paper_config
+
+    return paper_config(
+        **{
+            "algo": algo,
+            "num_envs": 1,
+            "learning_starts": 0,
+            f"{algo}.hidden": (8, 8),
+            f"{algo}.batch_size": 4,
+            f"{algo}.buffer_size": 64,
+        }
+    )
+
+
+def test_td3_flops_are_the_mean_over_its_policy_delay_cycle():
+    """XLA counts both branches of TD3's policy-delay cond; each iteration is counted with its
+    branch folded away, so the critic-only iteration counts less than the one with the actor."""
+    import jax
+
+    from jaxswarm.train import make_train
+
+    for algo, delay in (("td3", 2), ("ddpg", 1)):
+        trainer = make_train(_small_config(algo))
+        carry = jax.jit(trainer.init)(jax.random.key(0))
+        counts = [train_throughput.iteration_flops(trainer, carry, step) for step in range(2)]
+        mean = train_throughput.update_flops(trainer, carry)
+        if delay == 2:
+            critic_only, with_actor = counts  # step 0 -> iteration 1 skips the actor; 1 -> 2
+            assert critic_only < with_actor
+            assert mean == (critic_only + with_actor) / 2
+        else:
+            assert counts[0] == counts[1] == mean
+
+
+def test_one_seed_runs_the_clis_single_seed_program_and_more_are_vmapped():
+    config = _small_config("dqn")
+    _, timed, _ = train_throughput.make_timed_loop(config, num_seeds=1, num_ticks=3)
+    carry, _ = timed()  # runs again after the first chunk donated its carry
+    assert carry.tick.shape == () and int(carry.tick) == 6
+    _, timed, _ = train_throughput.make_timed_loop(config, num_seeds=2, num_ticks=3)
+    carry, _ = timed()
+    assert carry.tick.shape == (2,) and carry.tick.tolist() == [6, 6]
