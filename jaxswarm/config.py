@@ -48,6 +48,10 @@ class TrainConfig:
         run's result (early stopping on layouts that nothing is reported on). 0: the result is
         the last iterate (the paper).
       select_layouts: how many selection layouts each scoring plays.
+      layout_replay: the probability that a new training episode starts from the key of an
+        earlier one that timed out (jaxswarm.layout_replay; 0: every episode draws a fresh
+        layout, the paper). Scoring never replays.
+      layout_replay_size: how many timed-out start keys the replay keeps (a ring).
     """
 
     algo: str = "td3"
@@ -72,6 +76,8 @@ class TrainConfig:
     policy_ema_tau: float | None = None
     select_every: int = 0
     select_layouts: int = 200
+    layout_replay: float = 0.0
+    layout_replay_size: int = 256
     env: EnvParams = dataclasses.field(default_factory=EnvParams)
     dqn: DQNConfig = dataclasses.field(default_factory=DQNConfig)
     ddqn: DQNConfig = dataclasses.field(default_factory=lambda: DQNConfig(double=True))
@@ -98,6 +104,12 @@ class TrainConfig:
         _int_at_least("select_every", self.select_every, 0)
         _int_at_least("select_layouts", self.select_layouts, 1)
         _int_at_least("n_step", self.n_step, 1)
+        if not 0.0 <= self.layout_replay < 1.0:
+            raise ValueError(
+                f"layout_replay={self.layout_replay!r} is out of range; allowed [0, 1) (a "
+                "probability, below 1 so that fresh layouts keep coming)"
+            )
+        _int_at_least("layout_replay_size", self.layout_replay_size, self.num_envs)
         if self.policy_ema_tau is not None and not 0.0 < self.policy_ema_tau <= 1.0:
             raise ValueError(
                 f"policy_ema_tau={self.policy_ema_tau!r} is out of range; allowed None or (0, 1]"

@@ -17,7 +17,7 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
-from jaxswarm import evaluation, methods
+from jaxswarm import evaluation, layout_replay, methods
 from jaxswarm.config import TrainConfig
 from jaxswarm.envs import CollectiveTransport, EnvState, TeamView, discrete_to_wheel_delta
 from jaxswarm.learners import (
@@ -86,6 +86,9 @@ class TrainCarry:
     policy_ema: chex.ArrayTree | None = None
     # the best-scoring greedy policy so far; None when select_every is 0
     chosen: ChosenPolicy | None = None
+    # the start keys of the current episodes and of those that timed out; None when
+    # layout_replay is 0
+    layouts: layout_replay.LayoutReplay | None = None
 
 
 def _zero_stats():
@@ -190,9 +193,8 @@ def make_train(config: TrainConfig) -> Trainer:
         )
         gate_opening = opening(jnp.zeros((), jnp.int32))
         params = env_params.replace(gate_opening=gate_opening)
-        obs, env_state = jax.vmap(env.reset, in_axes=(0, None))(
-            jax.random.split(key_env, num_envs), params
-        )
+        episode_keys = jax.random.split(key_env, num_envs)
+        obs, env_state = jax.vmap(env.reset, in_axes=(0, None))(episode_keys, params)
         team = jax.vmap(env.team_view, in_axes=(0, None))(env_state, params)
         window = None
         if config.n_step > 1:
@@ -213,6 +215,9 @@ def make_train(config: TrainConfig) -> Trainer:
             key=key,
             stats=_zero_stats(),
             window=window,
+            layouts=layout_replay.init(episode_keys, config.layout_replay_size)
+            if config.layout_replay
+            else None,
             policy_ema=None if config.policy_ema_tau is None else learner_state.params,
             chosen=None
             if not config.select_every
@@ -266,8 +271,18 @@ def make_train(config: TrainConfig) -> Trainer:
         # New episodes start with the curriculum's opening that counts this tick's endings.
         next_opening = opening(episodes)
         reset_params = env_params.replace(gate_opening=next_opening)
+        layouts = carry.layouts
+        if config.layout_replay:
+            key_reset, key_replay = jax.random.split(key_reset)
+            layouts = layout_replay.remember(layouts, truncated & ~terminated)
+            reset_keys = layout_replay.draw(
+                key_replay, layouts, jax.random.split(key_reset, num_envs), config.layout_replay
+            )
+            layouts = layout_replay.started(layouts, done, reset_keys)
+        else:
+            reset_keys = jax.random.split(key_reset, num_envs)
         obs, env_state, info = jax.vmap(env.auto_reset, in_axes=(0, 0, 0, 0, 0, None))(
-            jax.random.split(key_reset, num_envs), done, final_obs, env_state, info, reset_params
+            reset_keys, done, final_obs, env_state, info, reset_params
         )
 
         # The transition's next input is the state reached, before any auto-reset.
@@ -341,6 +356,7 @@ def make_train(config: TrainConfig) -> Trainer:
             stats=stats,
             window=window,
             policy_ema=policy_ema,
+            layouts=layouts,
         )
         return carry, None
 
