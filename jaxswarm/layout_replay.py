@@ -3,9 +3,11 @@
 Uniform draws give the rare hard layouts (the pockets between cylinders where the 4-cylinder
 policies freeze, benchmarks/README.md) as little practice as any other. This is prioritised
 level replay (Jiang et al. 2021) in its simplest form: a ring of the reset keys of episodes that
-ran out of time, and each new episode replays one of them with a fixed probability. A key fixes
-the whole start (layout, pose, failure ticks), so a replayed episode starts exactly as the
-failed one did. Scoring never replays: it plays the evaluation sets' own keys.
+were truncated without reaching the goal (the time limit, or `env.stall_limit` where set), and
+each new episode replays one of them with a fixed probability. A key fixes the whole start
+(layout, pose, failure ticks), so a replayed episode starts exactly as the failed one did; on the
+gate, with the curriculum's opening of the moment. Scoring never replays: it plays the
+evaluation sets' own keys.
 
 Keys are kept as their raw data, (..., 2) uint32, so that the state is plain arrays.
 """
