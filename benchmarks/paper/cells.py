@@ -85,22 +85,27 @@ PAPER_BUDGET_TICKS = 1_000_000
 # evaluations included (compile and the final evaluations are the estimate's 60 s): the strong
 # preset's DQN family from table1-dqn-ic-4-n4 and table1-dqn-gsp-4-n4 on a quiet machine (521
 # and 692 s for 5 x 60k ticks; 461 and 630 of them in the training loop, 135 and 146 of those
-# scoring); its DDPG family from a 3-seed TD3-IC lever run (685 s for 3 x 30k), measured with
-# other work beside it; the paper preset's from benchmarks.train_throughput (one environment:
-# DQN-IC 2,457 ticks/s, DQN-GSP 172).
+# scoring); its DDPG family's GSP from the two DDPG-GSP cells that trained with nothing beside
+# them (table1-ddpg-gsp-2-n4 and table1-ddpg-gsp-gate-n4: 974 and 1136 s for 5 x 20k ticks), and
+# its IC as 0.87 of that, the ratio of a 3-seed TD3-IC lever run (685 s for 3 x 30k, with other
+# work beside it) to those cells' earlier estimate; the paper preset's from
+# benchmarks.train_throughput on a quiet machine (2026-12-18, one environment, one seed unvmapped
+# as the CLI runs it: DQN-IC 4,269 ticks/s, DQN-GSP 420, TD3-IC 376, TD3-GSP 197), its
+# evaluations not counted. Those rates are the cores' fast phase; in their slow one the same
+# programs run about 1.45 times slower (benchmarks/README.md, "Training throughput").
 SECONDS_PER_TICK = {
     ("strong", "dqn", "ic"): 0.0016,
     ("strong", "dqn", "gsp"): 0.0021,
-    ("strong", "ddpg", "ic"): 0.0067,
-    ("strong", "ddpg", "gsp"): 0.0077,
+    ("strong", "ddpg", "ic"): 0.0087,
+    ("strong", "ddpg", "gsp"): 0.0100,
     ("fast", "dqn", "ic"): 0.0020,
     ("fast", "dqn", "gsp"): 0.0025,
     ("fast", "ddpg", "ic"): 0.0070,
     ("fast", "ddpg", "gsp"): 0.0080,
-    ("paper", "dqn", "ic"): 0.00045,
-    ("paper", "dqn", "gsp"): 0.0060,
-    ("paper", "ddpg", "ic"): 0.0055,
-    ("paper", "ddpg", "gsp"): 0.0090,
+    ("paper", "dqn", "ic"): 0.00023,
+    ("paper", "dqn", "gsp"): 0.0024,
+    ("paper", "ddpg", "ic"): 0.0027,
+    ("paper", "ddpg", "gsp"): 0.0051,
 }
 # Of those seconds, the share that a strong or fast cell's scorings take (selection and test
 # layouts, every few chunks: 135 of table1-dqn-ic-4-n4's 461, 146 of table1-dqn-gsp-4-n4's
