@@ -87,8 +87,8 @@ PAPER_BUDGET_TICKS = 1_000_000
 # and 692 s for 5 x 60k ticks; 461 and 630 of them in the training loop, 135 and 146 of those
 # scoring); its DDPG family's GSP from the two DDPG-GSP cells that trained with nothing beside
 # them (table1-ddpg-gsp-2-n4 and table1-ddpg-gsp-gate-n4: 974 and 1136 s for 5 x 20k ticks), and
-# its IC as 0.87 of that, the ratio of a 3-seed TD3-IC lever run (685 s for 3 x 30k, with other
-# work beside it) to those cells' earlier estimate; the paper preset's from
+# its IC as 0.87 of that, IC's share in the earlier estimate (IC from a 3-seed TD3-IC lever run,
+# 685 s for 3 x 30k with other work beside it); the paper preset's from
 # benchmarks.train_throughput on a quiet machine (2026-12-18, one environment, one seed unvmapped
 # as the CLI runs it: DQN-IC 4,269 ticks/s, DQN-GSP 420, TD3-IC 376, TD3-GSP 197), its
 # evaluations not counted. Those rates are the cores' fast phase; in their slow one the same
