@@ -16,24 +16,19 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
+from jaxswarm.learners import ReplayState, replay_add, replay_init, replay_sample
+
 
 @struct.dataclass
 class LayoutReplay:
     episode_keys: jax.Array  # (E, 2) uint32 the key each environment's current episode started from
-    failed: jax.Array  # (K, 2) uint32 keys of episodes that timed out, a ring
-    count: jax.Array  # () int32 slots of `failed` written, at most K
-    next_slot: jax.Array  # () int32 the slot the next failure goes to
+    failed: ReplayState  # the keys of episodes that timed out, (K, 2) uint32 rows, a ring
 
 
 def init(episode_keys: jax.Array, capacity: int) -> LayoutReplay:
     """(E,) typed keys the first episodes started from -> an empty ring of `capacity` slots."""
     data = jax.random.key_data(episode_keys)
-    return LayoutReplay(
-        episode_keys=data,
-        failed=jnp.zeros((capacity,) + data.shape[1:], data.dtype),
-        count=jnp.zeros((), jnp.int32),
-        next_slot=jnp.zeros((), jnp.int32),
-    )
+    return LayoutReplay(episode_keys=data, failed=replay_init(data[0], capacity))
 
 
 def remember(replay: LayoutReplay, timed_out: jax.Array) -> LayoutReplay:
@@ -41,15 +36,7 @@ def remember(replay: LayoutReplay, timed_out: jax.Array) -> LayoutReplay:
 
     At most E slots are written at once; the ring must hold at least E (checked by the config).
     """
-    capacity = replay.failed.shape[0]
-    offsets = jnp.cumsum(timed_out.astype(jnp.int32)) - 1
-    slots = jnp.where(timed_out, (replay.next_slot + offsets) % capacity, capacity)
-    written = jnp.sum(timed_out, dtype=jnp.int32)
-    return replay.replace(
-        failed=replay.failed.at[slots].set(replay.episode_keys, mode="drop"),
-        count=jnp.minimum(replay.count + written, capacity),
-        next_slot=(replay.next_slot + written) % capacity,
-    )
+    return replay.replace(failed=replay_add(replay.failed, replay.episode_keys, timed_out))
 
 
 def draw(key: jax.Array, replay: LayoutReplay, fresh: jax.Array, probability: float):
@@ -57,9 +44,9 @@ def draw(key: jax.Array, replay: LayoutReplay, fresh: jax.Array, probability: fl
     `probability` and once any failure is kept, a kept failure's key chosen uniformly."""
     key_replay, key_slot = jax.random.split(key)
     num_envs = fresh.shape[0]
-    replays = jax.random.bernoulli(key_replay, probability, (num_envs,)) & (replay.count > 0)
-    slots = jax.random.randint(key_slot, (num_envs,), 0, jnp.maximum(replay.count, 1))
-    chosen = jnp.where(replays[:, None], replay.failed[slots], jax.random.key_data(fresh))
+    replays = jax.random.bernoulli(key_replay, probability, (num_envs,)) & (replay.failed.size > 0)
+    kept = replay_sample(key_slot, replay.failed, num_envs)
+    chosen = jnp.where(replays[:, None], kept, jax.random.key_data(fresh))
     return jax.random.wrap_key_data(chosen, impl=jax.random.key_impl(fresh))
 
 

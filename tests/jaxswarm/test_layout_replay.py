@@ -22,13 +22,13 @@ def _data(keys):
 def test_the_ring_keeps_the_start_keys_of_timed_out_episodes_in_order_and_wraps():
     replay = layout_replay.init(_keys(10, 11, 12), capacity=4)
     replay = layout_replay.remember(replay, jnp.array([True, False, True]))
-    np.testing.assert_array_equal(np.asarray(replay.failed[:2]), _data(_keys(10, 12)))
-    assert int(replay.count) == 2 and int(replay.next_slot) == 2
+    np.testing.assert_array_equal(np.asarray(replay.failed.data[:2]), _data(_keys(10, 12)))
+    assert int(replay.failed.size) == 2 and int(replay.failed.insert_pos) == 2
     replay = replay.replace(episode_keys=jax.random.key_data(_keys(20, 21, 22)))
     replay = layout_replay.remember(replay, jnp.array([True, True, True]))
     # slots 2, 3, then round to 0
-    np.testing.assert_array_equal(np.asarray(replay.failed), _data(_keys(22, 12, 20, 21)))
-    assert int(replay.count) == 4 and int(replay.next_slot) == 1
+    np.testing.assert_array_equal(np.asarray(replay.failed.data), _data(_keys(22, 12, 20, 21)))
+    assert int(replay.failed.size) == 4 and int(replay.failed.insert_pos) == 1
 
 
 def test_draws_replay_only_kept_failures_and_only_once_there_are_some():
@@ -36,7 +36,11 @@ def test_draws_replay_only_kept_failures_and_only_once_there_are_some():
     empty = layout_replay.init(_keys(*range(8)), capacity=8)
     drawn = layout_replay.draw(jax.random.key(1), empty, fresh, 0.9)
     np.testing.assert_array_equal(_data(drawn), _data(fresh))
-    kept = empty.replace(failed=jax.random.key_data(_keys(*range(100, 108))), count=jnp.int32(2))
+    kept = empty.replace(
+        failed=empty.failed.replace(
+            data=jax.random.key_data(_keys(*range(100, 108))), size=jnp.int32(2)
+        )
+    )
     drawn = _data(layout_replay.draw(jax.random.key(1), kept, fresh, 0.9))
     failures = _data(_keys(100, 101))
     replayed = [any(np.array_equal(row, f) for f in failures) for row in drawn]
@@ -52,8 +56,8 @@ def test_a_replayed_episode_starts_exactly_as_the_one_that_timed_out():
     trainer = make_train(config)
     carry = jax.jit(lambda k: trainer.run_chunk(trainer.init(k), 35))(jax.random.key(3))
     layouts = carry.layouts
-    assert int(layouts.count) == 16
-    failed = np.asarray(layouts.failed[:16])
+    assert int(layouts.failed.size) == 16
+    failed = np.asarray(layouts.failed.data[:16])
     starts = np.asarray(layouts.episode_keys)
     assert any(any(np.array_equal(s, f) for f in failed) for s in starts)
     # Each environment's state is the episode its kept start key draws, 3 ticks on.
