@@ -35,7 +35,15 @@ def reset(env, keys, params):
     return jax.vmap(env.reset, in_axes=(0, None))(keys, params)
 
 
-def step(env, keys, state, action, params, max_resets: int | None = None):
+def step(
+    env,
+    keys,
+    state,
+    action,
+    params,
+    max_resets: int | None = None,
+    max_contacts: int | None = None,
+):
     """`jax.vmap(env.step)` over B environments, drawing new episodes only where one ended.
 
     Args:
@@ -44,18 +52,54 @@ def step(env, keys, state, action, params, max_resets: int | None = None):
       state: the environments' states, leading axis B. action: (B, N, 2) wheel changes.
       params: `EnvParams`, shared by the batch.
       max_resets: static; ended environments handled sparsely per tick (default: B / 32).
+      max_contacts: static; environments whose contacts are solved sparsely (see
+        `step_no_reset`).
 
     Returns:
       what `jax.vmap(env.step)` returns: obs, state, reward, terminated, truncated, info.
     """
     max_resets = resolve_max_resets(action.shape[0], max_resets)
-    final_obs, next_state, reward, terminated, truncated, info = jax.vmap(
-        env.step_no_reset, in_axes=(0, 0, None)
-    )(state, action, params)
+    final_obs, next_state, reward, terminated, truncated, info = step_no_reset(
+        env, state, action, params, max_contacts
+    )
     obs, next_state, info = auto_reset(
         env, keys, terminated | truncated, final_obs, next_state, info, params, max_resets
     )
     return obs, next_state, reward, terminated, truncated, info
+
+
+def step_no_reset(env, state, action, params, max_contacts: int | None = None):
+    """`jax.vmap(env.step_no_reset)` over B environments, solving contacts only where needed.
+
+    Most ticks of most environments move through free space, where the contact solver's
+    iterations shift nothing. Every environment moves with contacts=False first; those that end
+    `near_contact` (at most `max_contacts`, B / 32 by default) are gathered and moved again with
+    the solver, and their moves replace the first ones. When more are near contact on one tick,
+    every environment moves with the solver. The rest of the step runs once, on the moves.
+    """
+    num_envs = action.shape[0]
+    max_contacts = resolve_max_resets(num_envs, max_contacts)
+
+    def step(moved):
+        return jax.vmap(env.step_no_reset, in_axes=(0, 0, None, 0))(state, action, params, moved)
+
+    def move(state, action):
+        return jax.vmap(env._move, in_axes=(0, 0, None))(state, action, params)
+
+    if not env.sparse_contacts or params.action_repeat != 1 or max_contacts >= num_envs:
+        return step(None)
+    free = jax.vmap(lambda s, a: env._move(s, a, params, contacts=False))(state, action)
+    near = jax.vmap(env.near_contact, in_axes=(0, 0, None))(free[0], free[2], params)
+
+    def sparse(_):
+        # Indices of the environments near contact; the unused slots point past the end, dropped.
+        (touched,) = jnp.nonzero(near, size=max_contacts, fill_value=num_envs)
+        rows = jnp.minimum(touched, num_envs - 1)
+        solved = move(jax.tree.map(lambda x: x[rows], state), action[rows])
+        return jax.tree.map(lambda f, s: f.at[touched].set(s, mode="drop"), free, solved)
+
+    moved = jax.lax.cond(jnp.sum(near) <= max_contacts, sparse, lambda _: move(state, action), None)
+    return step(moved)
 
 
 def auto_reset(env, keys, done, obs, state, info, params, max_resets: int | None = None):

@@ -190,6 +190,7 @@ class MjxTransport(CollectiveTransport):
     """CollectiveTransport whose aggregate moves under MuJoCo MJX dynamics (see the module)."""
 
     physics = "mjx"
+    sparse_contacts = False  # MuJoCo finds and resolves its own contacts
 
     def __init__(self, num_robots: int = 4, obstacles: str = "2", settings=None, dt=None):
         super().__init__(num_robots, obstacles)

@@ -10,6 +10,7 @@ from jaxswarm.envs import geometry as geo
 
 NUM_RAYS = 24
 RAY_ANGLES = jnp.deg2rad(7.5 + 15.0 * jnp.arange(NUM_RAYS))  # (24,) robot frame
+_RAY_COS, _RAY_SIN = jnp.cos(RAY_ANGLES), jnp.sin(RAY_ANGLES)
 PROXIMITY_MODELS = ("argos", "linear")
 
 # ARGoS foot-bot proximity response to a distance d (m) from the body surface.
@@ -97,7 +98,7 @@ def ray_directions(robot_heading):
     By the angle-sum identities, with one sine and cosine per robot instead of one per ray.
     """
     c, s = jnp.cos(robot_heading)[:, None], jnp.sin(robot_heading)[:, None]
-    ca, sa = jnp.cos(RAY_ANGLES)[None], jnp.sin(RAY_ANGLES)[None]
+    ca, sa = _RAY_COS[None], _RAY_SIN[None]
     return c * ca - s * sa, s * ca + c * sa
 
 
@@ -105,9 +106,10 @@ def payload_facing(robot_pos, robot_heading, payload_pos, half_angle):
     """(N, 24) bool: rays within `half_angle` radians of the direction to the payload.
 
     These rays always see the payload or a neighbour, so they carry no news; the authors zero them.
-    Compared by cosines (d . u >= cos(half_angle) |u|), which needs no arctangent.
+    Compared by cosines in the robot's frame (d . u >= cos(half_angle) |u|, with d the ray's
+    constant direction there), which needs no arctangent and no world-frame ray directions.
     """
     to_payload = payload_pos - robot_pos  # (N, 2)
-    dx, dy = ray_directions(robot_heading)
-    along = dx * to_payload[:, 0:1] + dy * to_payload[:, 1:2]
+    local = geo.rotate(to_payload, -robot_heading)  # (N, 2), robot frame
+    along = _RAY_COS[None] * local[:, 0:1] + _RAY_SIN[None] * local[:, 1:2]
     return along >= jnp.cos(half_angle) * jnp.linalg.norm(to_payload, axis=-1, keepdims=True)

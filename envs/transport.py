@@ -45,6 +45,9 @@ POSITION_SCALE = 15.0  # metres
 WHEEL_SCALE = 10.0  # cm/s
 SPEED_SCALE = 0.1  # m/s, the top speed, for the GK velocities
 OBS_DIM = 7 + sensors.NUM_RAYS
+# Metres of clearance under which `near_contact` counts the aggregate as touching: far above the
+# 1e-7 m by which two roundings of one pose differ, far below a tick's 1 cm of travel.
+CONTACT_MARGIN = 1e-4
 
 
 @struct.dataclass
@@ -166,6 +169,10 @@ def _check_range(name, value, lo, hi=np.inf, lo_open=False):
 
 class CollectiveTransport:
     """The environment: pure `reset` and `step`, jit- and vmap-able; see the module docstring."""
+
+    # Whether `envs.batch` may run the contact solver only where the motion `touches` something
+    # (a physics that resolves contacts its own way sets it False).
+    sparse_contacts = True
 
     def __init__(self, num_robots: int = 4, obstacles: str = "2"):
         if not isinstance(num_robots, int | np.integer) or not 1 <= num_robots <= 16:
@@ -371,16 +378,22 @@ class CollectiveTransport:
         team = jax.tree.map(lambda r, s: jnp.where(done, r, s), reset_team, info.final_team)
         return obs, state, info.replace(team=team)
 
-    def step_no_reset(self, state: EnvState, action, params: EnvParams):
+    def step_no_reset(self, state: EnvState, action, params: EnvParams, moved=None):
         """One step (params.action_repeat ticks of the same action) without auto-reset
-        (evaluation uses it); same returns as `step`."""
+        (evaluation uses it); same returns as `step`.
+
+        moved: this tick's `_move(state, action, params)` when the caller has it already
+        (`envs.batch` solves contacts only where they happen); only with action_repeat 1.
+        """
+        if moved is not None and params.action_repeat != 1:
+            raise ValueError("a precomputed move is for single ticks; action_repeat must be 1")
         if params.stall_limit and state.stall is None:
             raise ValueError(
                 "stall_limit > 0 needs a state reset with it (its `stall` count is None)"
             )
         if params.action_repeat == 1:
             next_state, reward, terminated, heading_change, attached, readings = self._tick(
-                state, action, params
+                state, action, params, moved
             )
         else:
 
@@ -421,10 +434,12 @@ class CollectiveTransport:
         )
         return obs, next_state, reward, terminated, truncated, info
 
-    def _tick(self, state, action, params):
+    def _tick(self, state, action, params, moved=None):
         """One physics tick: -> (state, reward (N,), terminated, heading change, attached,
-        the state's readings)."""
-        next_state, heading_change, attached = self._move(state, action, params)
+        the state's readings). moved: `_move`'s result, when known already."""
+        if moved is None:
+            moved = self._move(state, action, params)
+        next_state, heading_change, attached = moved
         readings = self.readings(next_state, params)
         goal = jnp.asarray(params.goal, jnp.float32)
         terminated = jnp.linalg.norm(next_state.payload_pos - goal) < params.goal_radius
@@ -447,8 +462,9 @@ class CollectiveTransport:
         spin = (wheels[:, 1] - wheels[:, 0]) / 100.0 / geo.WHEEL_BASE  # rad/s
         return attached, wheels, forward, spin
 
-    def _move(self, state, action, params):
-        """Applies the wheel changes, moves the aggregate: -> (state, heading change, attached)."""
+    def _free_motion(self, state, action, params):
+        """The tick's motion before contacts: -> (attached (N,), wheels (N, 2), spin (N,),
+        payload position (2,) and angle () where the wheels alone would take it)."""
         attached, wheels, forward, spin = self._wheels(state, action, params)
         offsets = dynamics.grip_offsets(state.payload_angle, self.ring_angle)
         twist = dynamics.payload_twist(
@@ -456,19 +472,51 @@ class CollectiveTransport:
         )
         moved_pos = state.payload_pos + twist[:2] * params.dt
         moved_angle = state.payload_angle + twist[2] * params.dt
-        moved_robots = moved_pos + dynamics.grip_offsets(moved_angle, self.ring_angle)
+        return attached, wheels, spin, moved_pos, moved_angle
 
-        bodies = jnp.concatenate([moved_pos[None], moved_robots], axis=0)
+    def _aggregate(self, state, attached, payload_pos, payload_angle, params):
+        """The contact solver's arguments for the aggregate at a pose: bodies (1 + N, 2), radii,
+        active, and the world's obstacles."""
+        robots = payload_pos + dynamics.grip_offsets(payload_angle, self.ring_angle)
+        bodies = jnp.concatenate([payload_pos[None], robots], axis=0)
         radius = jnp.concatenate(
             [jnp.array([geo.PAYLOAD_RADIUS]), jnp.full((self.num_robots,), geo.ROBOT_RADIUS)]
         )
         active = jnp.concatenate([jnp.ones(1), attached.astype(jnp.float32)])
-        shift, residual = dynamics.resolve_contacts(
-            bodies, radius, active, self._obstacles(state, attached, params.failures)
+        return bodies, radius, active, self._obstacles(state, attached, params.failures)
+
+    def near_contact(self, state, attached, params) -> jax.Array:
+        """() bool: whether the aggregate lies within CONTACT_MARGIN of anything.
+
+        `envs.batch` moves every environment with contacts=False first and runs the contact
+        solver again only where the result is near contact: elsewhere the solver would have moved
+        nothing. The margin covers the rounding between the two ways of computing the pose.
+        attached: (N,) the robots that gripped during the tick (`StepInfo.attached`).
+        """
+        bodies, radius, active, obstacles = self._aggregate(
+            state, attached, state.payload_pos, state.payload_angle, params
         )
-        # A contact the pushes could not settle keeps the aggregate where it was, which was clear.
-        settled = residual <= dynamics.CONTACT_TOLERANCE
-        payload_pos = jnp.where(settled, moved_pos + shift, state.payload_pos)
+        depth = dynamics.max_penetration(bodies, radius + CONTACT_MARGIN, active, obstacles)
+        return depth > 0.0
+
+    def _move(self, state, action, params, contacts=True):
+        """Applies the wheel changes, moves the aggregate: -> (state, heading change, attached).
+
+        contacts: static; False skips the contact solver, for motion that touches nothing
+        (there the solver shifts the aggregate by exactly zero; see `near_contact`).
+        """
+        attached, wheels, spin, moved_pos, moved_angle = self._free_motion(state, action, params)
+        if contacts:
+            shift, residual = dynamics.resolve_contacts(
+                *self._aggregate(state, attached, moved_pos, moved_angle, params)
+            )
+            # A contact the pushes could not settle keeps the aggregate where it was, which was
+            # clear.
+            settled = residual <= dynamics.CONTACT_TOLERANCE
+            moved_pos = moved_pos + shift
+        else:
+            settled = jnp.array(True)
+        payload_pos = jnp.where(settled, moved_pos, state.payload_pos)
         payload_angle = geo.wrap_angle(jnp.where(settled, moved_angle, state.payload_angle))
         heading_change = geo.wrap_angle(payload_angle - state.payload_angle)
         robot_pos = jnp.where(

@@ -10,7 +10,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxswarm.envs import CollectiveTransport, batch
+from jaxswarm.envs import CollectiveTransport, batch, transport
+from jaxswarm.envs import geometry as geo
 
 NUM_ENVS = 16
 MAX_RESETS = 4
@@ -86,3 +87,59 @@ def test_max_resets_must_be_positive(env, params):
     action = jnp.zeros((2, env.num_robots, 2))
     with pytest.raises(ValueError, match="max_resets=0"):  # refused before anything runs
         batch.step(env, None, None, action, params, max_resets=0)
+
+
+def _driven_at_the_right_wall(env, params, num_touching, gap=0.004):
+    """NUM_ENVS environments driving at full speed in +x; the first `num_touching` start `gap`
+    metres from the right wall, so this tick's 1 cm of travel runs into it."""
+    _, state = batch.reset(env, jax.random.split(jax.random.key(3), NUM_ENVS), params)
+    at_wall = jnp.arange(NUM_ENVS) < num_touching
+    right = 9.85 - geo.AGGREGATE_RADIUS - gap
+    target = jnp.where(at_wall[:, None], jnp.array([right, 0.5]), jnp.array([-6.0, 0.5]))
+    ring = env.ring_angle  # payload angle 0: robot 0 is the rightmost body
+    grips = geo.RING_RADIUS * jnp.stack([jnp.cos(ring), jnp.sin(ring)], axis=-1)
+    return state.replace(
+        payload_pos=target,
+        payload_angle=jnp.zeros_like(state.payload_angle),
+        robot_pos=target[:, None] + grips,
+        robot_heading=jnp.zeros_like(state.robot_heading),
+        wheel_speed=jnp.full_like(state.wheel_speed, params.max_wheel_speed),
+    )
+
+
+@pytest.mark.parametrize("num_touching", [0, 2, 3, NUM_ENVS])
+def test_contacts_solved_sparsely_match_vmap(num_touching):
+    """Up to max_contacts environments that run into a wall are moved again with the solver;
+    more than that, every environment is (the dense fallback). Both match `vmap(env.step)`."""
+    env = CollectiveTransport(num_robots=4, obstacles="0")
+    params = env.default_params
+    state = _driven_at_the_right_wall(env, params, num_touching)
+    action = jnp.zeros((NUM_ENVS, env.num_robots, 2))
+    keys = jax.random.split(jax.random.key(4), NUM_ENVS)
+    dense = jax.jit(jax.vmap(env.step, in_axes=(0, 0, 0, None)))(keys, state, action, params)
+    sparse = jax.jit(lambda k, s, a: batch.step(env, k, s, a, params, max_contacts=3))(
+        keys, state, action
+    )
+    assert_same_step(dense, sparse)
+    # The wall stopped the first ones (without the solver they would overlap it by 6 mm) and
+    # nothing else; the others moved the full centimetre.
+    travelled = np.asarray(sparse[1].payload_pos[:, 0] - state.payload_pos[:, 0])
+    touching = np.arange(NUM_ENVS) < num_touching
+    np.testing.assert_allclose(travelled[touching], 0.004, atol=1e-5)
+    np.testing.assert_allclose(travelled[~touching], 0.01, atol=1e-5)
+    penetration = jax.vmap(env.penetration)(sparse[1])
+    assert float(jnp.max(penetration)) <= 1e-5
+
+
+def test_near_contact_counts_clearances_under_its_margin():
+    """An aggregate closer to the wall than CONTACT_MARGIN counts as touching, so a pose rounded
+    differently in the two passes cannot slip past the solver; one further away does not."""
+    env = CollectiveTransport(num_robots=4, obstacles="0")
+    params = env.default_params
+    margin = transport.CONTACT_MARGIN
+    state = _driven_at_the_right_wall(env, params, NUM_ENVS, gap=0.5 * margin)
+    attached = jnp.ones((NUM_ENVS, env.num_robots), bool)
+    near = jax.vmap(env.near_contact, in_axes=(0, 0, None))
+    assert bool(jnp.all(near(state, attached, params)))
+    state = _driven_at_the_right_wall(env, params, NUM_ENVS, gap=2 * margin)
+    assert not bool(jnp.any(near(state, attached, params)))
