@@ -35,11 +35,15 @@ def make_rollout(env, params, num_envs, num_ticks, stepper="batch"):
         step = jax.vmap(lambda k, s, a: env.step(k, s, a, params))
 
     def rollout(key):
-        key_reset, key_run = jax.random.split(key)
+        key_reset, key_clock, key_run = jax.random.split(key, 3)
         obs, state = batch.reset(env, jax.random.split(key_reset, num_envs), params)
+        # Clocks spread over the episode, as in a long rollout: about B / max_steps episodes
+        # end on each tick, instead of none until all end together.
+        clock = jax.random.randint(key_clock, (num_envs,), 0, params.max_steps)
+        state = state.replace(time=clock.astype(state.time.dtype))
 
         def tick(carry, key):
-            state, total = carry
+            state, total, endings = carry
             key_act, key_step = jax.random.split(key)
             action = jax.random.uniform(
                 key_act,
@@ -50,26 +54,27 @@ def make_rollout(env, params, num_envs, num_ticks, stepper="batch"):
             obs, state, reward, terminated, truncated, _ = step(
                 jax.random.split(key_step, num_envs), state, action
             )
-            return (state, total + jnp.sum(reward) + jnp.sum(obs[..., -1])), None
+            total = total + jnp.sum(reward) + jnp.sum(obs[..., -1])
+            return (state, total, endings + jnp.sum(terminated | truncated)), None
 
-        (state, total), _ = jax.lax.scan(
-            tick, (state, jnp.zeros(())), jax.random.split(key_run, num_ticks)
-        )
-        return total
+        start = (state, jnp.zeros(()), jnp.zeros((), jnp.int32))
+        (state, total, endings), _ = jax.lax.scan(tick, start, jax.random.split(key_run, num_ticks))
+        return total, endings
 
     return jax.jit(rollout)
 
 
 def measure(fn, key, repeats=3):
+    """-> (compile seconds, steady seconds: the best of `repeats`, the last run's output)."""
     start = time.perf_counter()
     jax.block_until_ready(fn(key))
     first = time.perf_counter() - start
     best = float("inf")
     for i in range(repeats):
         start = time.perf_counter()
-        jax.block_until_ready(fn(jax.random.fold_in(key, i + 1)))
+        out = jax.block_until_ready(fn(jax.random.fold_in(key, i + 1)))
         best = min(best, time.perf_counter() - start)
-    return first - best, best
+    return first - best, best, out
 
 
 def vmas_rate(num_envs, num_ticks):
@@ -139,7 +144,7 @@ def main(argv=None):
         ticks = args.ticks if num_envs > 1 else max(args.ticks, 2000)
         fn = make_rollout(env, params, num_envs, ticks)
         key = jax.random.key(0)
-        compile_s, run_s = measure(fn, key)
+        compile_s, run_s, (_, endings) = measure(fn, key)
         rate = num_envs * ticks / run_s
         record = {
             "benchmark": "env_throughput",
@@ -154,11 +159,13 @@ def main(argv=None):
             "robot_steps_per_s": rate * args.robots,
             "compile_s": compile_s,
             "steady_s": run_s,
+            "episodes_ended_per_tick": int(endings) / ticks,
             **base,
         }
         if not args.skip_vmap:
             vmap_fn = make_rollout(env, params, num_envs, ticks, "vmap")
-            record["vmap_step_env_steps_per_s"] = num_envs * ticks / measure(vmap_fn, key)[1]
+            vmap_s = measure(vmap_fn, key)[1]
+            record["vmap_step_env_steps_per_s"] = num_envs * ticks / vmap_s
         if args.profile:
             record["profile"] = profile(env, params, num_envs)
         if args.compare:

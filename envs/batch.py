@@ -98,8 +98,13 @@ def step_no_reset(env, state, action, params, max_contacts: int | None = None):
         solved = move(jax.tree.map(lambda x: x[rows], state), action[rows])
         return jax.tree.map(lambda f, s: f.at[touched].set(s, mode="drop"), free, solved)
 
-    moved = jax.lax.cond(jnp.sum(near) <= max_contacts, sparse, lambda _: move(state, action), None)
-    return step(moved)
+    branches = [lambda _: free, sparse, lambda _: move(state, action)]
+    return step(jax.lax.switch(_how_many(jnp.sum(near), max_contacts), branches, None))
+
+
+def _how_many(count, sparse_limit):
+    """The branch of a sparse update: 0 for none, 1 for at most `sparse_limit`, 2 for more."""
+    return jnp.where(count == 0, 0, jnp.where(count <= sparse_limit, 1, 2))
 
 
 def auto_reset(env, keys, done, obs, state, info, params, max_resets: int | None = None):
@@ -131,4 +136,7 @@ def auto_reset(env, keys, done, obs, state, info, params, max_resets: int | None
             info.replace(team=jax.tree.map(put, info.final_team, fresh_team)),
         )
 
-    return jax.lax.cond(jnp.sum(done) <= max_resets, sparse, dense, None)
+    def unchanged(_):
+        return obs, state, info.replace(team=info.final_team)
+
+    return jax.lax.switch(_how_many(jnp.sum(done), max_resets), [unchanged, sparse, dense], None)

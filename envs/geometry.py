@@ -36,9 +36,24 @@ def wrap_angle(angle):
     return (angle + jnp.pi) % (2 * jnp.pi) - jnp.pi
 
 
+def squared_norm(vec):
+    """(..., 2) -> (...,) squared lengths, by components.
+
+    Not `jnp.sum` over the pair axis: batched over environments, XLA on the CPU turns each such
+    reduction into a kernel of its own that writes its result (and any broadcast of it) to memory,
+    where the components fuse into the loop that reads them.
+    """
+    return vec[..., 0] * vec[..., 0] + vec[..., 1] * vec[..., 1]
+
+
+def norm(vec):
+    """(..., 2) -> (...,) Euclidean lengths (see `squared_norm`)."""
+    return jnp.sqrt(squared_norm(vec))
+
+
 def safe_norm(vec):
     """Euclidean norm of (..., 2) vectors with a finite gradient at zero."""
-    sq = jnp.sum(vec * vec, axis=-1)
+    sq = squared_norm(vec)
     positive = sq > _TINY
     return jnp.where(positive, jnp.sqrt(jnp.where(positive, sq, 1.0)), 0.0)
 

@@ -112,4 +112,4 @@ def payload_facing(robot_pos, robot_heading, payload_pos, half_angle):
     to_payload = payload_pos - robot_pos  # (N, 2)
     local = geo.rotate(to_payload, -robot_heading)  # (N, 2), robot frame
     along = _RAY_COS[None] * local[:, 0:1] + _RAY_SIN[None] * local[:, 1:2]
-    return along >= jnp.cos(half_angle) * jnp.linalg.norm(to_payload, axis=-1, keepdims=True)
+    return along >= jnp.cos(half_angle) * geo.norm(to_payload)[:, None]

@@ -319,7 +319,7 @@ class CollectiveTransport:
         heading = state.robot_heading
         to_goal = geo.rotate(goal - state.robot_pos, -heading) / POSITION_SCALE
         to_payload = geo.rotate(state.payload_pos - state.robot_pos, -heading) / geo.RING_RADIUS
-        distance = jnp.linalg.norm(goal - state.payload_pos) / POSITION_SCALE
+        distance = geo.norm(goal - state.payload_pos) / POSITION_SCALE
         if params.stall_input:
             if state.stall is None:
                 raise ValueError(
@@ -442,7 +442,7 @@ class CollectiveTransport:
         next_state, heading_change, attached = moved
         readings = self.readings(next_state, params)
         goal = jnp.asarray(params.goal, jnp.float32)
-        terminated = jnp.linalg.norm(next_state.payload_pos - goal) < params.goal_radius
+        terminated = geo.norm(next_state.payload_pos - goal) < params.goal_radius
         # With a reward that is positive while moving, arriving ends the income: the bonus makes
         # arriving worth more than circling (0 in the paper, whose reward is negative every tick).
         reward = self._reward(state, next_state, readings, params) + params.goal_bonus * terminated
@@ -486,17 +486,21 @@ class CollectiveTransport:
         return bodies, radius, active, self._obstacles(state, attached, params.failures)
 
     def near_contact(self, state, attached, params) -> jax.Array:
-        """() bool: whether the aggregate lies within CONTACT_MARGIN of anything.
+        """() bool: whether the aggregate's bounding disc lies within CONTACT_MARGIN of anything.
 
         `envs.batch` moves every environment with contacts=False first and runs the contact
         solver again only where the result is near contact: elsewhere the solver would have moved
-        nothing. The margin covers the rounding between the two ways of computing the pose.
+        nothing. The bounding disc (every attached robot lies inside it) makes the test one disc
+        against the world instead of 1 + N bodies, and errs only towards solving; the margin
+        covers the rounding between the two ways of computing the pose.
         attached: (N,) the robots that gripped during the tick (`StepInfo.attached`).
         """
-        bodies, radius, active, obstacles = self._aggregate(
-            state, attached, state.payload_pos, state.payload_angle, params
+        depth = dynamics.max_penetration(
+            state.payload_pos[None],
+            jnp.array([geo.AGGREGATE_RADIUS + CONTACT_MARGIN]),
+            jnp.ones(1),
+            self._obstacles(state, attached, params.failures),
         )
-        depth = dynamics.max_penetration(bodies, radius + CONTACT_MARGIN, active, obstacles)
         return depth > 0.0
 
     def _move(self, state, action, params, contacts=True):
