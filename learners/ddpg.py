@@ -23,7 +23,13 @@ from .base import (
 )
 from .dqn import make_optimizer
 from .exploration import gaussian_noise, ou_init, ou_reset, ou_step
-from .losses import LOSS_KINDS, td_error, td_loss
+from .losses import (
+    LOSS_KINDS,
+    categorical_projection,
+    categorical_td_loss,
+    td_error,
+    td_loss,
+)
 from .networks import DDPG_HIDDEN, Actor, Critic
 from .replay import Transition
 
@@ -64,6 +70,15 @@ class DDPGConfig:
         target_noise: std of the smoothing noise (units of the bound).
         target_noise_clip: clip of the smoothing noise (units of the bound).
         critic_layer_norm: LayerNorm in the critics' hidden layers (not in the paper).
+        critic_atoms: 1 for a critic that outputs Q (the paper); more for a distributional
+            critic (C51, as FastTD3 uses) over that many returns evenly spaced from
+            ``critic_v_min`` to ``critic_v_max``, trained by cross-entropy to the projected
+            target distribution (``loss`` then does not apply); the actor and the twin
+            minimum use its expected return.
+        critic_v_min: the lowest return of a distributional critic's support. The defaults
+            suit the "push" reward, at most 0 a tick: a robot stuck for a whole episode
+            returns about -100 to -200 at gamma 0.99; targets past either end are clipped.
+        critic_v_max: the highest return of a distributional critic's support.
     """
 
     gamma: float = 0.99
@@ -88,6 +103,9 @@ class DDPGConfig:
     target_noise: float = 0.2
     target_noise_clip: float = 0.5
     critic_layer_norm: bool = False
+    critic_atoms: int = 1
+    critic_v_min: float = -150.0
+    critic_v_max: float = 10.0
 
     def __post_init__(self):
         check_range("gamma", self.gamma, 0.0, 1.0, low_open=True)
@@ -120,6 +138,13 @@ class DDPGConfig:
         check_range("target_noise", self.target_noise, 0.0, _INF, high_open=True)
         check_range("target_noise_clip", self.target_noise_clip, 0.0, _INF, high_open=True)
         check_choice("critic_layer_norm", self.critic_layer_norm, (False, True))
+        if not isinstance(self.critic_atoms, int) or self.critic_atoms < 1:
+            raise ValueError(f"critic_atoms={self.critic_atoms!r} must be an int >= 1")
+        if not self.critic_v_min < self.critic_v_max:
+            raise ValueError(
+                f"critic_v_min={self.critic_v_min!r} must be below "
+                f"critic_v_max={self.critic_v_max!r}"
+            )
 
 
 def td3_config(**overrides) -> DDPGConfig:
@@ -191,11 +216,21 @@ def make_ddpg(
         A Learner; actions are float32 (num_actors, A).
     """
     actor = Actor(action_dim=action_dim, action_bound=action_bound, hidden=config.hidden)
-    critic = Critic(hidden=config.hidden, layer_norm=config.critic_layer_norm)
+    critic = Critic(
+        hidden=config.hidden, layer_norm=config.critic_layer_norm, atoms=config.critic_atoms
+    )
     num_critics = 2 if config.twin_critics else 1
     actor_opt, critic_opt = make_optimizers(config)
     # Critic params carry a leading (num_critics,) axis on every leaf.
     critics_apply = jax.vmap(critic.apply, in_axes=(0, None, None))
+    distributional = config.critic_atoms > 1
+    support = jnp.linspace(config.critic_v_min, config.critic_v_max, config.critic_atoms)
+
+    def expected_return(critic_out):
+        """Q from a critic's output: itself, or a distributional critic's mean return."""
+        if not distributional:
+            return critic_out
+        return jax.nn.softmax(critic_out, axis=-1) @ support
 
     def init(key: jax.Array, obs_example: jax.Array, num_actors: int) -> LearnerState:
         assert obs_example.shape == (obs_dim,), f"obs_example {obs_example.shape} != ({obs_dim},)"
@@ -243,18 +278,29 @@ def make_ddpg(
             a_t = smoothed_target_action(
                 key, a_t, action_bound, config.target_noise, config.target_noise_clip
             )
-        q_t = twin_target(critics_apply(target_params["critic"], batch.next_obs, a_t))  # (B,)
-        q_tm1 = critics_apply(critic_params, batch.obs, batch.action)  # (num_critics, B)
+        out_t = critics_apply(target_params["critic"], batch.next_obs, a_t)
+        out_tm1 = critics_apply(critic_params, batch.obs, batch.action)
+        q_t = twin_target(expected_return(out_t))  # (B,)
+        q_tm1 = expected_return(out_tm1)  # (num_critics, B)
         discount_t = bootstrap_discount(config.gamma, batch)
         td = td_error(q_tm1, batch.reward, discount_t, q_t)  # (num_critics, B)
-        td_part = num_critics * td_loss(td, config.loss)  # sum over critics of per-critic means
+        if distributional:
+            # Clipped double Q for distributions: each transition bootstraps from the target
+            # critic whose expected return is the lower.
+            lower = jnp.argmin(expected_return(out_t), axis=0)  # (B,)
+            probs_t = jnp.take_along_axis(jax.nn.softmax(out_t, axis=-1), lower[None, :, None], 0)
+            target = categorical_projection(support, probs_t[0], batch.reward, discount_t)
+            loss = categorical_td_loss(out_tm1, target[None])
+        else:
+            loss = td_loss(td, config.loss)
+        td_part = num_critics * loss  # sum over critics of per-critic means
         l2 = config.critic_weight_decay * _l2_kernels(critic_params)
         return td_part + l2, {"q_mean": jnp.mean(q_tm1[0]), "td_abs_mean": jnp.mean(jnp.abs(td))}
 
     def actor_loss_fn(actor_params, critic_params, batch: Transition):
         a = actor.apply(actor_params, batch.obs)
         q0 = critic.apply(jax.tree.map(lambda x: x[0], critic_params), batch.obs, a)
-        return -jnp.mean(q0)
+        return -jnp.mean(expected_return(q0))
 
     def update_actor_and_targets(operand):
         params, target_params, actor_opt_state, batch = operand

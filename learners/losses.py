@@ -101,3 +101,34 @@ def td_loss(td: jax.Array, kind: str = "mse") -> jax.Array:
         abs_td = jnp.abs(td)
         return jnp.mean(jnp.where(abs_td < 1.0, 0.5 * jnp.square(td), abs_td - 0.5))
     raise ValueError(f"loss kind must be one of {LOSS_KINDS}, got {kind!r}")
+
+
+def categorical_projection(
+    support: jax.Array, probs_t: jax.Array, r_t: jax.Array, discount_t: jax.Array
+) -> jax.Array:
+    """The distribution of ``r_t + discount_t * Z_t`` on ``support`` (Bellemare et al., 2017).
+
+    Z_t puts mass ``probs_t`` on the evenly spaced returns of ``support``; each shifted return,
+    clipped to the support's ends, splits its mass between the two returns of the support
+    beside it, in proportion to how near it lies to each (a triangular kernel one spacing wide).
+
+    Args:
+        support: (K,) evenly spaced returns, increasing.
+        probs_t: (..., K) target probabilities at t.
+        r_t: (...,) rewards.
+        discount_t: (...,) bootstrap discounts.
+
+    Returns:
+        (..., K) probabilities on ``support``, as a target (no gradient).
+    """
+    spacing = support[1] - support[0]
+    shifted = jnp.clip(r_t[..., None] + discount_t[..., None] * support, support[0], support[-1])
+    # weight[..., i, j]: the share of shifted return j that lands on support return i.
+    weight = jnp.clip(1.0 - jnp.abs(shifted[..., None, :] - support[:, None]) / spacing, 0.0, 1.0)
+    return jax.lax.stop_gradient(jnp.einsum("...ij,...j->...i", weight, probs_t))
+
+
+def categorical_td_loss(logits_tm1: jax.Array, target_probs: jax.Array) -> jax.Array:
+    """Mean cross-entropy of the online distributions (logits (..., K)) to their targets."""
+    log_probs = jax.nn.log_softmax(logits_tm1, axis=-1)
+    return jnp.mean(-jnp.sum(target_probs * log_probs, axis=-1))

@@ -78,13 +78,16 @@ class Actor(nn.Module):
 
 
 class Critic(nn.Module):
-    """State-action value: (obs (..., D), action (..., A)) -> Q (...,)."""
+    """State-action value: (obs (..., D), action (..., A)) -> Q (...,), or with ``atoms`` > 1
+    the logits (..., atoms) of a distribution of returns over that many fixed values."""
 
     hidden: Sequence[int] = DDPG_HIDDEN
     out_init_scale: float | None = LILLICRAP_FINAL_INIT
     layer_norm: bool = False
+    atoms: int = 1
 
     @nn.compact
     def __call__(self, obs: jax.Array, action: jax.Array) -> jax.Array:
         x = jnp.concatenate([obs, action], axis=-1)
-        return MLP(tuple(self.hidden), 1, self.out_init_scale, self.layer_norm)(x)[..., 0]
+        out = MLP(tuple(self.hidden), self.atoms, self.out_init_scale, self.layer_norm)(x)
+        return out[..., 0] if self.atoms == 1 else out

@@ -18,6 +18,19 @@ SMALL_FIELDS = dict(
 )
 SMALL = DDPGConfig(**SMALL_FIELDS)
 CONFIGS = {"ddpg": SMALL, "td3": td3_config(**SMALL_FIELDS)}
+# TD3 with a distributional critic whose support covers the probes' returns.
+DISTRIBUTIONAL = td3_config(**SMALL_FIELDS, critic_atoms=31, critic_v_min=-1.0, critic_v_max=2.0)
+PROBED = {**CONFIGS, "td3-distributional": DISTRIBUTIONAL}
+
+
+def _first_critic_q(config, state, obs, action):
+    """Q of the first critic: its output, or a distributional critic's expected return."""
+    critic = Critic(hidden=config.hidden, atoms=config.critic_atoms)
+    out = critic.apply(jax.tree.map(lambda x: x[0], state.params["critic"]), obs, action)
+    if config.critic_atoms == 1:
+        return out
+    support = jnp.linspace(config.critic_v_min, config.critic_v_max, config.critic_atoms)
+    return jax.nn.softmax(out, axis=-1) @ support
 
 
 def _one_step_batch(key, reward_fn, num=256, obs_dim=3):
@@ -48,7 +61,8 @@ def test_defaults_are_lillicrap_and_td3_switches():
 @pytest.mark.parametrize(
     "field, value",
     [("tau", 0.0), ("tau", 2.0), ("exploration", "eps"), ("policy_delay", 0),
-     ("loss", "l3"), ("ou_sigma", -0.1), ("critic_weight_decay", -1.0), ("gamma", 0.0)],
+     ("loss", "l3"), ("ou_sigma", -0.1), ("critic_weight_decay", -1.0), ("gamma", 0.0),
+     ("critic_atoms", 0), ("critic_v_min", 30.0)],
 )  # fmt: skip
 def test_config_validation_names_field(field, value):
     with pytest.raises(ValueError, match=field):
@@ -127,21 +141,21 @@ def test_both_learning_rates_finish_their_anneal_together(algo):
     )
 
 
-@pytest.mark.parametrize("algo", ["ddpg", "td3"])
+@pytest.mark.parametrize("algo", list(PROBED))
 def test_probe_reward_equals_action_saturates_at_bound(algo):
     # r = action[0]: the best action has action[0] = +bound
     batch = _one_step_batch(jax.random.key(0), lambda o, a: a[:, 0])
-    learner = make_ddpg(CONFIGS[algo], obs_dim=3, action_dim=2, action_bound=BOUND)
+    learner = make_ddpg(PROBED[algo], obs_dim=3, action_dim=2, action_bound=BOUND)
     state, _ = fit(learner, batch, 700)
     a = learner.policy(state, batch.obs)
     assert np.all(np.asarray(a[:, 0]) > 0.9 * BOUND), np.asarray(a[:, 0]).min()
 
 
-@pytest.mark.parametrize("algo", ["ddpg", "td3"])
+@pytest.mark.parametrize("algo", list(PROBED))
 def test_probe_two_step_chain_gives_gamma(algo):
     # s0 -(r=0)-> s1 -(r=1, terminated)->; Q(s1, a) = 1, Q(s0, a) = gamma.
     # The s1 half is the one-step constant-reward probe (Q = r).
-    config = dataclasses.replace(CONFIGS[algo], gamma=0.5)
+    config = dataclasses.replace(PROBED[algo], gamma=0.5)
     s0, s1 = jnp.array([1.0, 0.0]), jnp.array([0.0, 1.0])
     num = 64
     action = jax.random.uniform(jax.random.key(0), (2 * num, 2), minval=-BOUND, maxval=BOUND)
@@ -154,8 +168,7 @@ def test_probe_two_step_chain_gives_gamma(algo):
         num_steps=jnp.ones(2 * num, jnp.int32),
     )
     state, _ = fit(make_ddpg(config, obs_dim=2), batch, 800)
-    critic = Critic(hidden=config.hidden)
-    q = critic.apply(jax.tree.map(lambda x: x[0], state.params["critic"]), batch.obs, action)
+    q = _first_critic_q(config, state, batch.obs, action)
     np.testing.assert_allclose(q[num:], 1.0, atol=0.05)
     np.testing.assert_allclose(q[:num], 0.5, atol=0.05)
 

@@ -5,7 +5,13 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxswarm.learners import double_q_learning_td_error, q_learning_td_error, td_error, td_loss
+from jaxswarm.learners import (
+    double_q_learning_td_error,
+    losses,
+    q_learning_td_error,
+    td_error,
+    td_loss,
+)
 
 Q_TM1 = jnp.array([[1.0, 2.0, 3.0], [0.5, -1.0, 0.0]])
 A_TM1 = jnp.array([2, 1])
@@ -69,3 +75,36 @@ def test_td_loss_by_hand(kind, expected):
 def test_td_loss_rejects_unknown_kind():
     with pytest.raises(ValueError, match="loss kind"):
         td_loss(jnp.zeros(3), "l3")
+
+
+def test_categorical_projection_by_hand():
+    support = jnp.array([0.0, 1.0, 2.0])
+    at_one = jnp.array([0.0, 1.0, 0.0])
+    project = lambda r, d: np.asarray(losses.categorical_projection(support, at_one, r, d))
+    # 0.5 + 1 lands half-way between the returns 1 and 2.
+    np.testing.assert_allclose(project(jnp.float32(0.5), jnp.float32(1.0)), [0.0, 0.5, 0.5])
+    # A terminal transition (discount 0) puts all the mass on its reward, 0.25 of the way to 1.
+    np.testing.assert_allclose(project(jnp.float32(0.25), jnp.float32(0.0)), [0.75, 0.25, 0.0])
+    # Returns past the support's ends are clipped onto them.
+    np.testing.assert_allclose(project(jnp.float32(10.0), jnp.float32(1.0)), [0.0, 0.0, 1.0])
+    np.testing.assert_allclose(project(jnp.float32(-10.0), jnp.float32(1.0)), [1.0, 0.0, 0.0])
+
+
+def test_categorical_projection_keeps_mass_and_mean_inside_the_support():
+    support = jnp.linspace(-10.0, 10.0, 41)
+    keys = jax.random.split(jax.random.key(0), 3)
+    # Targets well inside the support: r + d z stays within [-10, 10] for |z| <= 5.
+    probs = jax.nn.softmax(jax.random.normal(keys[0], (64, 41)) - 20.0 * (jnp.abs(support) > 5))
+    r = jax.random.uniform(keys[1], (64,), minval=-2.0, maxval=2.0)
+    d = jax.random.uniform(keys[2], (64,), minval=0.0, maxval=1.0)
+    projected = losses.categorical_projection(support, probs, r, d)
+    np.testing.assert_allclose(jnp.sum(projected, -1), 1.0, rtol=1e-5)
+    np.testing.assert_allclose(projected @ support, r + d * (probs @ support), atol=1e-4)
+
+
+def test_categorical_td_loss_is_least_at_the_target():
+    target = jnp.array([[0.2, 0.5, 0.3]])
+    at_target = losses.categorical_td_loss(jnp.log(target), target)
+    elsewhere = losses.categorical_td_loss(jnp.zeros((1, 3)), target)
+    np.testing.assert_allclose(at_target, -jnp.sum(target * jnp.log(target)), rtol=1e-6)
+    assert elsewhere > at_target
