@@ -40,6 +40,7 @@ REWARDS = ("paper", "progress", "push")
 PROGRESS_ROUTES = ("straight", "gate_opening", "around_obstacles", "shortest_path")
 PROXIMITY_REDUCTIONS = ("mean", "sum")
 PUSH_CREDITS = ("commanded", "moving")
+OBSERVED_PROXIMITIES = ("sensor", "linear")
 NUM_ACTIONS = 9
 POSITION_SCALE = 15.0  # metres
 WHEEL_SCALE = 10.0  # cm/s
@@ -85,6 +86,11 @@ class EnvParams:
     # opening. A training reward only: the policy never sees the obstacles beyond its sensors.
     progress_route: str = struct.field(pytree_node=False, default="straight")
     proximity_model: str = struct.field(pytree_node=False, default="argos")
+    # How the observation encodes each ray's distance: "sensor" gives the policy the readings of
+    # proximity_model (the paper), which the reward and the team view use too. The ARGoS
+    # response falls below 0.03 beyond 0.3 m, so a cylinder 1 m ahead reads almost as nothing;
+    # "linear" gives the policy 1 - d / proximity_range instead, even over the whole range.
+    observed_proximity: str = struct.field(pytree_node=False, default="sensor")
     proximity_reduction: str = struct.field(pytree_node=False, default="mean")
     # A reactive policy whose aggregate ends up pressed still against an obstacle sees the same
     # observation every tick and so stays there. With this, observation slot 4 (the payload's
@@ -197,6 +203,7 @@ class CollectiveTransport:
         _check_choice("reward", params.reward, REWARDS)
         _check_choice("progress_route", params.progress_route, PROGRESS_ROUTES)
         _check_choice("proximity_model", params.proximity_model, sensors.PROXIMITY_MODELS)
+        _check_choice("observed_proximity", params.observed_proximity, OBSERVED_PROXIMITIES)
         _check_choice("proximity_reduction", params.proximity_reduction, PROXIMITY_REDUCTIONS)
         _check_choice("push_credit", params.push_credit, PUSH_CREDITS)
         if not isinstance(params.action_repeat, int) or params.action_repeat < 1:
@@ -296,13 +303,15 @@ class CollectiveTransport:
         """(N,) bool: robots still gripping at the state's tick."""
         return state.time < state.fail_tick
 
-    def readings(self, state: EnvState, params: EnvParams) -> jax.Array:
-        """(N, 24) proximity readings with the payload-facing rays zeroed."""
+    def readings(self, state: EnvState, params: EnvParams, model: str | None = None) -> jax.Array:
+        """(N, 24) proximity readings with the payload-facing rays zeroed; `model` (static)
+        replaces params.proximity_model."""
         attached = self.attached(state)
         distance = sensors.ray_distances(
             state.robot_pos, state.robot_heading, state.layout, self.has_gate
         )
-        value = sensors.reading(distance, params.proximity_range, params.proximity_model)
+        model = params.proximity_model if model is None else model
+        value = sensors.reading(distance, params.proximity_range, model)
         facing = sensors.payload_facing(
             state.robot_pos,
             state.robot_heading,
@@ -315,6 +324,10 @@ class CollectiveTransport:
     def _observe(self, state, params, readings=None):
         """-> (obs (N, 31), readings (N, 24)); `readings` of this state, when known already."""
         readings = self.readings(state, params) if readings is None else readings
+        _check_choice("observed_proximity", params.observed_proximity, OBSERVED_PROXIMITIES)
+        seen = readings
+        if params.observed_proximity != "sensor":
+            seen = self.readings(state, params, model=params.observed_proximity)
         goal = jnp.asarray(params.goal, jnp.float32)
         heading = state.robot_heading
         to_goal = geo.rotate(goal - state.robot_pos, -heading) / POSITION_SCALE
@@ -332,7 +345,7 @@ class CollectiveTransport:
                 to_payload,
                 jnp.broadcast_to(distance, (self.num_robots, 1)),
                 state.wheel_speed / WHEEL_SCALE,
-                readings,
+                seen,
             ],
             axis=-1,
         )

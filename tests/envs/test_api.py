@@ -159,6 +159,7 @@ def test_invalid_constructor_arguments(kwargs, field):
         ({"reward": "foo"}, "reward"),
         ({"proximity_model": "cubic"}, "proximity_model"),
         ({"proximity_reduction": "max"}, "proximity_reduction"),
+        ({"observed_proximity": "argos"}, "observed_proximity"),
         ({"max_steps": 0}, "max_steps"),
         ({"max_wheel_delta": 0.0}, "max_wheel_delta"),
         ({"slip_weight": 0.5}, "slip_weight"),
@@ -197,3 +198,24 @@ def test_discrete_actions_cover_every_pair():
     np.testing.assert_allclose(np.abs(pairs[pairs != 0]), delta, rtol=1e-6)
     # Batched actions keep their leading axes.
     assert discrete_to_wheel_delta(jnp.zeros((5, 4), jnp.int32), delta).shape == (5, 4, 2)
+
+
+def test_observed_proximity_linear_changes_only_the_observed_rays(env, params):
+    """The policy sees 1 - d / range for each ray; the reward keeps the sensor's readings."""
+    linear = params.replace(observed_proximity="linear")
+    keys = jax.random.split(jax.random.key(3), 3)
+    step = jax.jit(env.step, static_argnums=3)
+    action = jnp.full((NUM_ROBOTS, 2), 0.05)
+    _, state = env.reset(keys[0], params)
+    sensor_out = step(keys[1], state, action, params)
+    linear_out = step(keys[1], state, action, linear)
+    np.testing.assert_array_equal(sensor_out[2], linear_out[2])  # rewards
+    sensed, seen = np.asarray(sensor_out[0][..., 7:]), np.asarray(linear_out[0][..., 7:])
+    np.testing.assert_array_equal(sensor_out[0][..., :7], linear_out[0][..., :7])
+    # The ARGoS reading r = a / (d + b) inverted: d, then what the linear encoding shows.
+    hit = (sensed > 0.0) & (sensed < 1.0)
+    assert hit.sum() >= 2, "the layout should put something within range of some rays"
+    distance = 0.0100527 / sensed[hit] - 0.000163144
+    np.testing.assert_allclose(seen[hit], 1.0 - distance / params.proximity_range, atol=1e-4)
+    np.testing.assert_array_equal(seen[sensed == 0.0], 0.0)  # masked or out of range
+    assert seen[hit].mean() > 2 * sensed[hit].mean()
