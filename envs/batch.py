@@ -8,8 +8,9 @@ environments, gathered by index, and scatters them back. When more end on one ti
 all at once at the time limit), it falls back to the dense draw. Either way each environment gets
 the episode that its own key gives, so the results are those of `jax.vmap(env.step)`.
 
-Inside another `vmap` (seeds, say) the choice between the two ways turns into computing both,
-so the training loop, which vmaps seeds, keeps the dense draw.
+Inside another `vmap` (seeds, say) the choice between the ways turns into computing all of
+them: a tick then costs the dense draw plus the sparse one (B / 32 of it). The CLI trains seeds
+one after another, never vmapped, so the training loop resets through `auto_reset` here.
 
     keys = jax.random.split(key, num_envs)
     obs, state = batch.reset(env, keys, params)
@@ -117,8 +118,11 @@ def auto_reset(env, keys, done, obs, state, info, params, max_resets: int | None
             keys, done, obs, state, info, params
         )
 
-    if max_resets >= num_envs:
-        return dense(None)
+    def unchanged(_):
+        return obs, state, info.replace(team=info.final_team)
+
+    if max_resets >= num_envs:  # a small batch: draw for all of it, but only on ticks that end
+        return jax.lax.cond(jnp.any(done), dense, unchanged, None)
 
     def sparse(_):
         # Indices of the ended environments; the unused slots point past the end and are dropped.
@@ -135,8 +139,5 @@ def auto_reset(env, keys, done, obs, state, info, params, max_resets: int | None
             jax.tree.map(put, state, fresh_state),
             info.replace(team=jax.tree.map(put, info.final_team, fresh_team)),
         )
-
-    def unchanged(_):
-        return obs, state, info.replace(team=info.final_team)
 
     return jax.lax.switch(_how_many(jnp.sum(done), max_resets), [unchanged, sparse, dense], None)

@@ -19,7 +19,7 @@ from flax import struct
 
 from jaxswarm import evaluation, layout_replay, methods
 from jaxswarm.config import TrainConfig
-from jaxswarm.envs import CollectiveTransport, EnvState, TeamView, discrete_to_wheel_delta
+from jaxswarm.envs import CollectiveTransport, EnvState, TeamView, batch, discrete_to_wheel_delta
 from jaxswarm.learners import (
     GSPSample,
     GSPState,
@@ -281,8 +281,9 @@ def make_train(config: TrainConfig) -> Trainer:
             layouts = layout_replay.started(layouts, done, reset_keys)
         else:
             reset_keys = jax.random.split(key_reset, num_envs)
-        obs, env_state, info = jax.vmap(env.auto_reset, in_axes=(0, 0, 0, 0, 0, None))(
-            reset_keys, done, final_obs, env_state, info, reset_params
+        # New episodes are drawn only on ticks where one ends, and only for those environments.
+        obs, env_state, info = batch.auto_reset(
+            env, reset_keys, done, final_obs, env_state, info, reset_params
         )
 
         # The transition's next input is the state reached, before any auto-reset.

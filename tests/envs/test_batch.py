@@ -43,21 +43,40 @@ def assert_same_step(dense_out, sparse_out):
             np.testing.assert_array_equal(a, b)
 
 
+def one_tick(env, params, num_ending):
+    """(keys, state, action) of a tick on which the first `num_ending` environments reach the
+    time limit."""
+    _, state = batch.reset(env, jax.random.split(jax.random.key(0), NUM_ENVS), params)
+    state = state.replace(time=state.time.at[:num_ending].set(params.max_steps - 1))
+    keys = jax.random.split(jax.random.key(1), NUM_ENVS)
+    return keys, state, jnp.full((NUM_ENVS, env.num_robots, 2), 0.05)
+
+
 @pytest.mark.parametrize("num_ending", [0, 3, MAX_RESETS, MAX_RESETS + 1, NUM_ENVS])
 def test_one_step_matches_vmap(env, params, steppers, num_ending):
     """Sparse (at most MAX_RESETS endings) and the dense fallback (more) both match."""
     dense, sparse = steppers
-    _, state = batch.reset(env, jax.random.split(jax.random.key(0), NUM_ENVS), params)
-    # The first `num_ending` environments reach the time limit on this tick.
-    state = state.replace(time=state.time.at[:num_ending].set(params.max_steps - 1))
-    keys = jax.random.split(jax.random.key(1), NUM_ENVS)
-    action = jnp.full((NUM_ENVS, env.num_robots, 2), 0.05)
+    keys, state, action = one_tick(env, params, num_ending)
     dense_out, sparse_out = dense(keys, state, action), sparse(keys, state, action)
     assert int(jnp.sum(dense_out[4])) == num_ending
     # The ended environments start new episodes: time 0, a fresh layout from their own key.
     ended = np.arange(NUM_ENVS) < num_ending
     np.testing.assert_array_equal(np.asarray(sparse_out[1].time) == 0, ended)
     assert_same_step(dense_out, sparse_out)
+
+
+@pytest.mark.parametrize("num_ending", [0, 1, NUM_ENVS])
+def test_a_batch_within_max_resets_draws_densely_on_ticks_that_end(
+    env, params, steppers, num_ending
+):
+    """max_resets >= B (the training loop's one environment, say): no sparse gather, and the
+    dense draw skipped on ticks where nothing ends; the same step either way."""
+    dense, _ = steppers
+    whole = jax.jit(lambda k, s, a: batch.step(env, k, s, a, params, max_resets=NUM_ENVS))
+    keys, state, action = one_tick(env, params, num_ending)
+    out = whole(keys, state, action)
+    np.testing.assert_array_equal(np.asarray(out[1].time) == 0, np.arange(NUM_ENVS) < num_ending)
+    assert_same_step(dense(keys, state, action), out)
 
 
 def test_rollout_matches_vmap(env, params, steppers):
