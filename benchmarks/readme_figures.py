@@ -691,6 +691,24 @@ def _grid_claims_block(grid):
         + "; ".join(sentences)
         + ". `docs/RESULTS.md` gives every pair, and for the pairs not separable the smallest "
         "difference 5 seeds could separate and the seeds the observed difference would need."
+        + _paper_budget_sentence([grid[c["name"]] for c in done if c["part"] == "paper_budget"])
+    )
+
+
+def _paper_budget_sentence(records):
+    """What the paper's own setting reached at the paper's budget, for the cells run so far."""
+    if not records:
+        return ""
+    scores = _and(
+        f"{r['algo'].upper()}-{r['method'].upper()} "
+        f"{100 * r['success_rate_1000']:.1f}% ({len(r['per_seed'])} "
+        f"seed{'s' if len(r['per_seed']) > 1 else ''})"
+        for r in records
+    )
+    ticks = _thousands(records[0]["ticks"])
+    return (
+        f" The paper's own setting (`--preset paper`) at the paper's budget of {ticks} ticks on "
+        f"{_OBSTACLE_WORDS[records[0]['obstacles']]} reached {scores} on the 1000-layout set."
     )
 
 

@@ -222,3 +222,14 @@ def test_a_cell_timed_beside_other_work_is_marked_in_the_strong_table():
     assert "\n(1) trained beside a lever run.\n" in block
     assert "\n(2) trained beside two lever runs.\n" in block
     assert "(3)" not in block
+
+
+def test_the_paper_budget_sentence_names_each_cell_with_its_seeds_and_1000_layout_score():
+    record = {"algo": "dqn", "method": "ic", "obstacles": "2", "ticks": 1_000_000}
+    one = dict(record, success_rate=0.5, success_rate_1000=0.123, per_seed={"0": 0.5})
+    three = dict(record, algo="ddqn", success_rate=0.0, success_rate_1000=0.0)
+    three["per_seed"] = {"0": 0.0, "1": 0.0, "2": 0.0}
+    sentence = readme_figures._paper_budget_sentence([one, three])
+    assert "1 000 000 ticks on 2 cylinders" in sentence
+    assert "DQN-IC 12.3% (1 seed) and DDQN-IC 0.0% (3 seeds)" in sentence
+    assert readme_figures._paper_budget_sentence([]) == ""
