@@ -211,7 +211,8 @@ def strong_config(**fields) -> TrainConfig:
     showed to learn more from each update, and a longer budget that still fits the 2-core
     machine's minutes (docs/FIDELITY.md lists every field that departs from the paper).
 
-    Over the fast preset: 3-step returns, LayerNorm in the Q network and the critics, 60k
+    Over the fast preset: 3-step returns, LayerNorm in the Q network and the critics (and a
+    DQN learning rate of 1e-3 instead of 3e-4), 60k
     ticks, so that the gate's curriculum reaches its final opening with half the run left,
     constant learning rates for TD3 (it is still learning when its shorter grid budget ends),
     progress towards the gate's opening rather than straight at the goal while the gate is in
@@ -226,6 +227,7 @@ def strong_config(**fields) -> TrainConfig:
         select_layouts=200,
         **{
             "dqn.layer_norm": True,
+            "dqn.lr": 1e-3,  # DDQN keeps the fast preset's 3e-4: not measured at 1e-3
             "ddqn.layer_norm": True,
             "ddpg.critic_layer_norm": True,
             "td3.critic_layer_norm": True,
