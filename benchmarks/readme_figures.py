@@ -143,6 +143,9 @@ def _levers_of(config):
         words.append(f"{config['n_step']}-step returns")
     if config.get("dqn", {}).get("layer_norm"):
         words.append("LayerNorm in the Q network")
+    if config.get("algo") == "dqn" and "lr" in config.get("dqn", {}):
+        mantissa, exponent = f"{config['dqn']['lr']:.0e}".split("e")
+        words.append(f"a learning rate of {mantissa}e{int(exponent)}")
     if config.get("policy_ema_tau"):
         words.append("a Polyak-averaged greedy policy")
     if config.get("select_every"):
