@@ -75,7 +75,42 @@ def _budget_lines(results):
         "(`python -m benchmarks.paper --list`);",
         f"{done} of them have been run, {hours:.1f} h of training in all.",
     ]
-    return lines + _pace_lines(results, every) + [""]
+    return lines + _pace_lines(results, every) + _stale_lines(results) + [""]
+
+
+def learner_changes(record):
+    """{field: (the cell's value, the preset's value now)} for the fields of the cell's learner
+    that its preset has changed since the cell trained (fields either side lacks are left out)."""
+    import dataclasses
+
+    from jaxswarm.config import PRESETS
+
+    preset = record.get("preset")
+    trained = record.get("config", {}).get("config", {}).get(record["algo"])
+    if preset not in PRESETS or not trained:
+        return {}
+    now = PRESETS[preset](algo=record["algo"]).learner
+    now = json.loads(json.dumps(dataclasses.asdict(now)))  # tuples as the JSON's lists
+    return {k: (v, now[k]) for k, v in trained.items() if k in now and now[k] != v}
+
+
+def _stale_lines(results):
+    """The cells whose learner settings their preset has changed since they trained."""
+    stale = {name: learner_changes(r) for name, r in sorted(results.items())}
+    stale = {name: changes for name, changes in stale.items() if changes}
+    if not stale:
+        return []
+    return [
+        f"{len(stale)} {'cell' if len(stale) == 1 else 'cells'} trained with learner settings "
+        "their preset has changed since, and not trained again yet: "
+        + "; ".join(
+            f"{name} ("
+            + ", ".join(f"{k} {was} where the preset now has {now}" for k, (was, now) in c.items())
+            + ")"
+            for name, c in stale.items()
+        )
+        + "."
+    ]
 
 
 def _pace_lines(results, every):

@@ -438,3 +438,20 @@ def test_a_short_gate_cell_paces_its_curriculum_to_reach_the_test_opening():
     assert curriculum("table1-dqn-ic-gate-n4") == []
     assert curriculum("table1-td3-ic-2-n4") == []
     assert cells.gate_every(30_000) == 25 and cells.gate_every(1) == 1
+
+
+def test_a_cell_whose_preset_changed_its_learner_since_is_named_with_the_change():
+    import dataclasses
+
+    from jaxswarm.config import strong_config
+
+    trained = json.loads(json.dumps(dataclasses.asdict(strong_config(algo="dqn"))))
+    record = {"name": "table1-dqn-ic-2-n4", "algo": "dqn", "preset": "strong"}
+    record["config"] = {"config": trained}
+    assert report.learner_changes(record) == {}
+    trained["dqn"]["lr"] = 1.234e-4
+    trained["dqn"]["a_field_the_preset_no_longer_has"] = 1
+    assert report.learner_changes(record) == {"lr": (1.234e-4, strong_config().dqn.lr)}
+    assert "table1-dqn-ic-2-n4 (lr 0.0001234 where" in report._stale_lines({record["name"]: record})[0]
+    assert report.learner_changes(dict(record, preset="paper")) != {}  # paper's lr is 1e-4
+    assert report._stale_lines({}) == []
