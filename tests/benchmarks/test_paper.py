@@ -452,6 +452,7 @@ def test_a_cell_whose_preset_changed_its_learner_since_is_named_with_the_change(
     trained["dqn"]["lr"] = 1.234e-4
     trained["dqn"]["a_field_the_preset_no_longer_has"] = 1
     assert report.learner_changes(record) == {"lr": (1.234e-4, strong_config().dqn.lr)}
-    assert "table1-dqn-ic-2-n4 (lr 0.0001234 where" in report._stale_lines({record["name"]: record})[0]
+    line = report._stale_lines({record["name"]: record})[0]
+    assert line.startswith("1 cell trained") and "table1-dqn-ic-2-n4 (lr 0.0001234 where" in line
     assert report.learner_changes(dict(record, preset="paper")) != {}  # paper's lr is 1e-4
     assert report._stale_lines({}) == []
