@@ -280,14 +280,15 @@ def make_ddpg(
             )
         out_t = critics_apply(target_params["critic"], batch.next_obs, a_t)
         out_tm1 = critics_apply(critic_params, batch.obs, batch.action)
-        q_t = twin_target(expected_return(out_t))  # (B,)
+        q_t_each = expected_return(out_t)  # (num_critics, B)
+        q_t = twin_target(q_t_each)  # (B,)
         q_tm1 = expected_return(out_tm1)  # (num_critics, B)
         discount_t = bootstrap_discount(config.gamma, batch)
         td = td_error(q_tm1, batch.reward, discount_t, q_t)  # (num_critics, B)
         if distributional:
             # Clipped double Q for distributions: each transition bootstraps from the target
             # critic whose expected return is the lower.
-            lower = jnp.argmin(expected_return(out_t), axis=0)  # (B,)
+            lower = jnp.argmin(q_t_each, axis=0)  # (B,)
             probs_t = jnp.take_along_axis(jax.nn.softmax(out_t, axis=-1), lower[None, :, None], 0)
             target = categorical_projection(support, probs_t[0], batch.reward, discount_t)
             loss = categorical_td_loss(out_tm1, target[None])

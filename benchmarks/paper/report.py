@@ -1,6 +1,7 @@
 """The report: docs/RESULTS.md generated from the cell records (never typed by hand), with the
 learning-curve figures beside it and the READMEs' generated blocks."""
 
+import dataclasses
 import json
 import os
 
@@ -81,9 +82,7 @@ def _budget_lines(results):
 def learner_changes(record):
     """{field: (the cell's value, the preset's value now)} for the fields of the cell's learner
     that its preset has changed since the cell trained (fields either side lacks are left out)."""
-    import dataclasses
-
-    from jaxswarm.config import PRESETS
+    from jaxswarm.config import PRESETS  # here: the report needs JAX only for this
 
     preset = record.get("preset")
     trained = record.get("config", {}).get("config", {}).get(record["algo"])
