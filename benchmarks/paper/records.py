@@ -54,6 +54,14 @@ GATE_UNFINISHED_WHY = (
     "(`benchmarks.paper.cells.gate_every`) and the grid reruns them"
 )
 
+# The strong preset's DQN cells from before it raised DQN's learning rate to 1e-3 (2026-12-20).
+DQN_SLOW_LR = os.path.join("benchmarks", "results", "paper_strong_dqn_lr3e4")
+DQN_SLOW_LR_WHY = (
+    "trained with the strong preset while it gave DQN a learning rate of 3e-4; 1e-3 lifted every "
+    "seed of DQN-IC on 4 cylinders and the gate on the validation layouts (benchmarks/README.md, "
+    "\"Learning levers\"), so the strong preset now gives DQN 1e-3 and the grid reruns them"
+)
+
 
 @dataclasses.dataclass(frozen=True)
 class Stage:
@@ -75,6 +83,7 @@ STRONG_HISTORY = (
         "Gate curriculum unfinished",
         GATE_UNFINISHED_WHY,
     ),
+    Stage(DQN_SLOW_LR, "strong, DQN at 3e-4 (5 seeds)", "DQN at 3e-4", DQN_SLOW_LR_WHY),
 )
 
 # Cells run at a budget the grid no longer uses, kept as the reason it changed (Table II's).
