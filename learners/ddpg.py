@@ -79,6 +79,13 @@ class DDPGConfig:
             suit the "push" reward, at most 0 a tick: a robot stuck for a whole episode
             returns about -100 to -200 at gamma 0.99; targets past either end are clipped.
         critic_v_max: the highest return of a distributional critic's support.
+        actor_preactivation_penalty: coefficient c of ``c * mean(u**2)`` added to the actor's
+            loss, u the pre-tanh output (0: none, the paper). Once tanh rounds to the bound,
+            it passes no gradient: an actor pinned there, and exploring only there because its
+            noise is clipped to the bound, cannot learn its way back (a TD3-GSP seed with 8
+            robots spun every robot in place, (+1, -1) on every tick of every episode). The
+            penalty gives Adam a gradient back inside; where tanh is not saturated, the
+            critic's gradient is far larger at a small c and the penalty barely matters.
     """
 
     gamma: float = 0.99
@@ -106,6 +113,7 @@ class DDPGConfig:
     critic_atoms: int = 1
     critic_v_min: float = -150.0
     critic_v_max: float = 10.0
+    actor_preactivation_penalty: float = 0.0
 
     def __post_init__(self):
         check_range("gamma", self.gamma, 0.0, 1.0, low_open=True)
@@ -140,6 +148,13 @@ class DDPGConfig:
         check_choice("critic_layer_norm", self.critic_layer_norm, (False, True))
         if not isinstance(self.critic_atoms, int) or self.critic_atoms < 1:
             raise ValueError(f"critic_atoms={self.critic_atoms!r} must be an int >= 1")
+        check_range(
+            "actor_preactivation_penalty",
+            self.actor_preactivation_penalty,
+            0.0,
+            _INF,
+            high_open=True,
+        )
         if not self.critic_v_min < self.critic_v_max:
             raise ValueError(
                 f"critic_v_min={self.critic_v_min!r} must be below "
@@ -216,6 +231,7 @@ def make_ddpg(
         A Learner; actions are float32 (num_actors, A).
     """
     actor = Actor(action_dim=action_dim, action_bound=action_bound, hidden=config.hidden)
+    actor_preactivation = actor.clone(squash=False)
     critic = Critic(
         hidden=config.hidden, layer_norm=config.critic_layer_norm, atoms=config.critic_atoms
     )
@@ -299,9 +315,13 @@ def make_ddpg(
         return td_part + l2, {"q_mean": jnp.mean(q_tm1[0]), "td_abs_mean": jnp.mean(jnp.abs(td))}
 
     def actor_loss_fn(actor_params, critic_params, batch: Transition):
-        a = actor.apply(actor_params, batch.obs)
+        u = actor_preactivation.apply(actor_params, batch.obs)  # (B, A)
+        a = jnp.tanh(u) * action_bound
         q0 = critic.apply(jax.tree.map(lambda x: x[0], critic_params), batch.obs, a)
-        return -jnp.mean(expected_return(q0))
+        loss = -jnp.mean(expected_return(q0))
+        if config.actor_preactivation_penalty:  # a Python float: 0 adds nothing to the program
+            loss = loss + config.actor_preactivation_penalty * jnp.mean(jnp.square(u))
+        return loss
 
     def update_actor_and_targets(operand):
         params, target_params, actor_opt_state, batch = operand

@@ -64,17 +64,22 @@ class QNetwork(nn.Module):
 
 
 class Actor(nn.Module):
-    """Deterministic policy: obs (..., D) -> action (..., action_dim) in [-bound, bound]."""
+    """Deterministic policy: obs (..., D) -> action (..., action_dim) in [-bound, bound].
+
+    With ``squash=False`` the same parameters give the pre-activation (..., action_dim) whose
+    ``tanh(.) * bound`` is the action (``clone(squash=False)``), for a penalty on it.
+    """
 
     action_dim: int
     action_bound: float
     hidden: Sequence[int] = DDPG_HIDDEN
     out_init_scale: float | None = LILLICRAP_FINAL_INIT
+    squash: bool = True
 
     @nn.compact
     def __call__(self, obs: jax.Array) -> jax.Array:
         x = MLP(tuple(self.hidden), self.action_dim, self.out_init_scale)(obs)
-        return jnp.tanh(x) * self.action_bound
+        return jnp.tanh(x) * self.action_bound if self.squash else x
 
 
 class Critic(nn.Module):

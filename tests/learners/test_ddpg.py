@@ -62,7 +62,7 @@ def test_defaults_are_lillicrap_and_td3_switches():
     "field, value",
     [("tau", 0.0), ("tau", 2.0), ("exploration", "eps"), ("policy_delay", 0),
      ("loss", "l3"), ("ou_sigma", -0.1), ("critic_weight_decay", -1.0), ("gamma", 0.0),
-     ("critic_atoms", 0), ("critic_v_min", 30.0)],
+     ("critic_atoms", 0), ("critic_v_min", 30.0), ("actor_preactivation_penalty", -1.0)],
 )  # fmt: skip
 def test_config_validation_names_field(field, value):
     with pytest.raises(ValueError, match=field):
@@ -117,6 +117,36 @@ def test_policy_delay_and_twin_critics():
     # the Adam state of the actor only advanced once
     assert int(s2.opt_state["actor"][0].count) == 1
     assert int(s2.opt_state["critic"][0].count) == 2
+
+
+def _pinned_at_the_bound(state):
+    """The state with its actor's output bias at 30: tanh(u) is 1 to float precision."""
+    params = jax.tree.map(lambda x: x, state.params)
+    last = max(k for k in params["actor"]["params"]["MLP_0"] if k.startswith("Dense_"))
+    bias = params["actor"]["params"]["MLP_0"][last]["bias"]
+    params["actor"]["params"]["MLP_0"][last]["bias"] = bias + 30.0
+    return state.replace(params=params)
+
+
+@pytest.mark.parametrize("penalty", [0.0, 1e-3])
+def test_preactivation_penalty_brings_a_saturated_actor_back(penalty):
+    """Once tanh rounds to the bound its gradient is exactly zero, so the actor stays pinned
+    whatever the critic learns; the penalty on the pre-activation gives Adam a gradient that
+    pulls it inside, where the critic's takes it on towards the better action."""
+    config = dataclasses.replace(SMALL, actor_preactivation_penalty=penalty)
+    learner = make_ddpg(config, obs_dim=3, action_bound=BOUND)
+    state = jax.jit(learner.init, static_argnums=2)(jax.random.key(0), jnp.zeros(3), 1)
+    state = _pinned_at_the_bound(state)
+    # the best action is the lower bound, the opposite of where the actor is pinned
+    batch = _one_step_batch(jax.random.key(1), lambda o, a: -jnp.sum(a, axis=-1) / BOUND)
+    update = jax.jit(learner.update)
+    for i in range(200):
+        state, _ = update(jax.random.key(2 + i), state, batch)
+    action = np.asarray(learner.policy(state, batch.obs)) / BOUND
+    if penalty:
+        assert np.mean(action == 1.0) < 0.1 and np.mean(action) < 0.0
+    else:
+        np.testing.assert_array_equal(action, 1.0)
 
 
 @pytest.mark.parametrize("algo", ["ddpg", "td3"])
