@@ -80,12 +80,14 @@ class DDPGConfig:
             returns about -100 to -200 at gamma 0.99; targets past either end are clipped.
         critic_v_max: the highest return of a distributional critic's support.
         actor_preactivation_penalty: coefficient c of ``c * mean(u**2)`` added to the actor's
-            loss, u the pre-tanh output (0: none, the paper). Once tanh rounds to the bound,
-            it passes no gradient: an actor pinned there, and exploring only there because its
-            noise is clipped to the bound, cannot learn its way back (a TD3-GSP seed with 8
-            robots spun every robot in place, (+1, -1) on every tick of every episode). The
-            penalty gives Adam a gradient back inside; where tanh is not saturated, the
-            critic's gradient is far larger at a small c and the penalty barely matters.
+            loss, u the pre-tanh output (0: none, the paper). Near the bound tanh passes
+            almost no gradient (under 2e-3 of its slope at zero within 1e-3 of the bound, none
+            once it rounds to the bound): an actor held there, and exploring only there because
+            its noise is clipped to the bound, barely hears its critic (a TD3-GSP seed with 8
+            robots held every action within 1e-3 of the bound, (+1, -1), every robot spinning
+            in place: benchmarks/results/saturation/). The penalty's gradient grows with u and
+            does not pass through tanh; where tanh is not saturated, the critic's gradient is
+            far larger at a small c.
     """
 
     gamma: float = 0.99
