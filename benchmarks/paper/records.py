@@ -59,7 +59,7 @@ DQN_SLOW_LR = os.path.join("benchmarks", "results", "paper_strong_dqn_lr3e4")
 DQN_SLOW_LR_WHY = (
     "trained with the strong preset while it gave DQN a learning rate of 3e-4; 1e-3 lifted every "
     "seed of DQN-IC on 4 cylinders and the gate on the validation layouts (benchmarks/README.md, "
-    "\"Learning levers\"), so the strong preset now gives DQN 1e-3 and the grid reruns them"
+    '"Learning levers"), so the strong preset now gives DQN 1e-3 and the grid reruns them'
 )
 
 
