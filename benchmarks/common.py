@@ -4,6 +4,7 @@ import datetime
 import json
 import os
 import platform
+import sys
 
 import jax
 
@@ -34,3 +35,16 @@ def emit(record: dict, path: str | None = None) -> None:
         os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
         with open(path, "a") as f:
             f.write(line + "\n")
+
+
+def first_folder_without_checkpoints(folders) -> str | None:
+    """The first of `folders` that is not a `jaxswarm.run --out` folder with checkpoints/, after
+    saying so on stderr (the scripts then exit 2); None when every one has them."""
+    for folder in folders:
+        if not os.path.isdir(os.path.join(folder, "checkpoints")):
+            print(
+                f"error: {folder} has no checkpoints/ (a jaxswarm.run --out folder)",
+                file=sys.stderr,
+            )
+            return folder
+    return None

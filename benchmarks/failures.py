@@ -20,6 +20,7 @@ import sys
 import jax
 import numpy as np
 
+from benchmarks.common import first_folder_without_checkpoints
 from jaxswarm import evaluation
 from jaxswarm.analysis import load_run
 from jaxswarm.files import write_json_atomically
@@ -97,13 +98,8 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("runs", nargs="+", help="jaxswarm.run output folders")
     args = parser.parse_args(argv)
-    for folder in args.runs:
-        if not os.path.isdir(os.path.join(folder, "checkpoints")):
-            print(
-                f"error: {folder} has no checkpoints/ (a jaxswarm.run --out folder)",
-                file=sys.stderr,
-            )
-            return 2
+    if first_folder_without_checkpoints(args.runs) is not None:
+        return 2
     for folder in args.runs:
         record = failures(folder)
         for seed, row in record["per_seed"].items():

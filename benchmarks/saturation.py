@@ -20,6 +20,7 @@ import sys
 import jax
 import jax.numpy as jnp
 
+from benchmarks.common import first_folder_without_checkpoints
 from jaxswarm import evaluation
 from jaxswarm.analysis import load_run
 from jaxswarm.files import write_json_atomically
@@ -99,13 +100,8 @@ def main(argv=None) -> int:
         if value < 1:
             print(f"error: {name} {value} is out of range; allowed >= 1", file=sys.stderr)
             return 2
-    for folder in args.runs:
-        if not os.path.isdir(os.path.join(folder, "checkpoints")):
-            print(
-                f"error: {folder} has no checkpoints/ (a jaxswarm.run --out folder)",
-                file=sys.stderr,
-            )
-            return 2
+    if first_folder_without_checkpoints(args.runs) is not None:
+        return 2
     for folder in args.runs:
         try:
             record = saturation(folder, args.layouts, args.ticks)
