@@ -1,6 +1,6 @@
 """How often saved DDPG/TD3 actors sit exactly at their action bound, seed by seed.
 
-    python -m benchmarks.saturation RUN_DIR [RUN_DIR ...] [--layouts 64] [--ticks 600]
+    python -m benchmarks.saturation RUN_DIR [RUN_DIR ...] [--layouts 64] [--ticks 600] [--at-init]
 
 For each `jaxswarm.run --out` folder of a continuous-action learner, every seed's reported greedy
 policy plays the first `--layouts` layouts of `evaluation.VALIDATION` (never a test set) for up
@@ -10,7 +10,9 @@ gradient under 2e-3 of its slope at zero, so the critic's gradient barely reache
 (learners/ddpg.py, `actor_preactivation_penalty`); and those exactly at the bound in float32,
 where it passes none. A seed whose actions are nearly all saturated is "stuck": it drives the
 same wheel changes whatever it sees.
-Writes RUN_DIR/saturation.json and prints one line per seed.
+Writes RUN_DIR/saturation.json and prints one line per seed. With `--at-init` it measures each
+seed's actor as its run began instead (from config.json alone; RUN_DIR/saturation_at_init.json):
+whether a stuck seed started at the bound or was driven there by training.
 """
 
 import argparse
@@ -58,8 +60,8 @@ def pinned_actions(trainer, carry, keys, ticks: int):
     return tuple(jnp.sum(n) for n in counts)
 
 
-def saturation(folder: str, layouts: int = 64, ticks: int = 600) -> dict:
-    trainer, stacked, seeds = load_run(folder)
+def saturation(folder: str, layouts: int = 64, ticks: int = 600, at_init: bool = False) -> dict:
+    trainer, stacked, seeds = load_run(folder, at_init)
     config = trainer.config
     if config.discrete:
         raise ValueError(f"{folder}: a {config.algo} run has discrete actions, no bound to sit at")
@@ -83,10 +85,11 @@ def saturation(folder: str, layouts: int = 64, ticks: int = 600) -> dict:
         "robots": config.num_robots,
         "layouts": f"the first {layouts} of {evaluation.VALIDATION.name}",
         "ticks": ticks,
+        "actors": "as each run began" if at_init else "the reported greedy policies",
         "saturated_within": SATURATED,
         "stuck_share": STUCK_SHARE,
         "per_seed": per_seed,
-        "command": "python -m benchmarks.saturation " + folder,
+        "command": "python -m benchmarks.saturation " + folder + (" --at-init" if at_init else ""),
     }
 
 
@@ -95,20 +98,30 @@ def main(argv=None) -> int:
     parser.add_argument("runs", nargs="+", help="jaxswarm.run output folders (DDPG or TD3)")
     parser.add_argument("--layouts", type=int, default=64, help="validation layouts (default 64)")
     parser.add_argument("--ticks", type=int, default=600, help="ticks per layout (default 600)")
+    parser.add_argument(
+        "--at-init", action="store_true", help="each seed's actor as its run began, untrained"
+    )
     args = parser.parse_args(argv)
     for name, value in (("--layouts", args.layouts), ("--ticks", args.ticks)):
         if value < 1:
             print(f"error: {name} {value} is out of range; allowed >= 1", file=sys.stderr)
             return 2
-    if first_folder_without_checkpoints(args.runs) is not None:
+    if not args.at_init and first_folder_without_checkpoints(args.runs) is not None:
         return 2
+    for folder in args.runs:  # every folder checked before any is measured
+        if not os.path.isfile(os.path.join(folder, "config.json")):
+            print(
+                f"error: {folder} has no config.json (a jaxswarm.run --out folder)", file=sys.stderr
+            )
+            return 2
     for folder in args.runs:
         try:
-            record = saturation(folder, args.layouts, args.ticks)
+            record = saturation(folder, args.layouts, args.ticks, args.at_init)
         except ValueError as error:
             print(f"error: {error}", file=sys.stderr)
             return 2
-        write_json_atomically(os.path.join(folder, "saturation.json"), record)
+        name = "saturation_at_init.json" if args.at_init else "saturation.json"
+        write_json_atomically(os.path.join(folder, name), record)
         for seed, row in record["per_seed"].items():
             stuck = ": stuck at the bound" if row["stuck"] else ""
             print(

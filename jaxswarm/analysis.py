@@ -12,8 +12,12 @@ from jaxswarm.envs import CollectiveTransport
 from jaxswarm.files import save_figure_atomically
 
 
-def load_run(folder):
-    """(trainer, carry stacked over seeds, seeds) from a `jaxswarm.run --out` folder."""
+def load_run(folder, at_init: bool = False):
+    """(trainer, carry stacked over seeds, seeds) from a `jaxswarm.run --out` folder.
+
+    With `at_init`, each seed's carry as its run began (`trainer.init` of the seed's key): only
+    config.json is read, so a folder without checkpoints will do.
+    """
     from jaxswarm import checkpoint
     from jaxswarm.config import TrainConfig
     from jaxswarm.train import make_train
@@ -25,8 +29,11 @@ def load_run(folder):
     trainer = make_train(config)
     folder = os.path.join(folder, "checkpoints")
     init = jax.jit(trainer.init)
+    carries = [init(jax.random.key(s)) for s in seeds]
+    if at_init:
+        return trainer, jax.tree.map(lambda *x: jnp.stack(x), *carries), seeds
     try:  # the CLI saves one carry per seed
-        carries = checkpoint.restore(folder, [init(jax.random.key(s)) for s in seeds])
+        carries = checkpoint.restore(folder, carries)
         carry = jax.tree.map(lambda *x: jnp.stack(x), *carries)
     except ValueError:  # runs from before 2026-12-15 saved one carry vmapped over seeds
         template = jax.jit(jax.vmap(trainer.init))(jax.vmap(jax.random.key)(np.asarray(seeds)))

@@ -1,5 +1,7 @@
 """benchmarks.saturation: a pinned actor is reported stuck, a fresh one is not."""
 
+import json
+
 import jax
 
 from benchmarks import saturation
@@ -35,3 +37,18 @@ def test_cli_refuses_a_folder_without_checkpoints(tmp_path, capsys):
     assert "no checkpoints/" in capsys.readouterr().err
     assert saturation.main([str(tmp_path), "--ticks", "0"]) == 2
     assert "--ticks 0" in capsys.readouterr().err
+
+
+def test_at_init_measures_each_seeds_untrained_actor_from_config_json_alone(tmp_path, capsys):
+    config = fast_config(algo="td3", method="ic", num_envs=2, **{"td3.hidden": (16, 16)})
+    saved = {"config": config.to_dict(), "seeds": 2, "first_seed": 3}
+    (tmp_path / "config.json").write_text(json.dumps(saved))
+    assert saturation.main([str(tmp_path), "--at-init", "--layouts", "2", "--ticks", "5"]) == 0
+    record = json.loads((tmp_path / "saturation_at_init.json").read_text())
+    assert record["actors"] == "as each run began"
+    assert list(record["per_seed"]) == ["3", "4"]
+    # A fresh actor's last layer is scaled down (Lillicrap's init): nothing near the bound.
+    assert all(row["saturated_share"] == 0.0 for row in record["per_seed"].values())
+    assert "seed 4: 0% of actions saturated" in capsys.readouterr().out
+    # Without --at-init the same folder is refused: there is no trained policy to measure.
+    assert saturation.main([str(tmp_path)]) == 2
