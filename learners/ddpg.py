@@ -88,6 +88,11 @@ class DDPGConfig:
             in place: benchmarks/results/saturation/). The penalty's gradient grows with u and
             does not pass through tanh; where tanh is not saturated, the critic's gradient is
             far larger at a small c.
+        actor_preactivation_margin: with m > 0 the penalty is ``c * mean(relu(|u| - m)**2)``:
+            it acts only where the action is within ``1 - tanh(m)`` of the bound (m = 3: the
+            last 0.5%) and leaves the gradient of an actor inside that exactly as it is. At 0
+            (the default) it is ``c * mean(u**2)``, which also pulls healthy actors inwards
+            (it cost two learning TD3-GSP seeds 2.5 and 11.9 points: benchmarks/README.md).
     """
 
     gamma: float = 0.99
@@ -116,6 +121,7 @@ class DDPGConfig:
     critic_v_min: float = -150.0
     critic_v_max: float = 10.0
     actor_preactivation_penalty: float = 0.0
+    actor_preactivation_margin: float = 0.0
 
     def __post_init__(self):
         check_range("gamma", self.gamma, 0.0, 1.0, low_open=True)
@@ -156,6 +162,9 @@ class DDPGConfig:
             0.0,
             _INF,
             high_open=True,
+        )
+        check_range(
+            "actor_preactivation_margin", self.actor_preactivation_margin, 0.0, _INF, high_open=True
         )
         if not self.critic_v_min < self.critic_v_max:
             raise ValueError(
@@ -322,7 +331,9 @@ def make_ddpg(
         q0 = critic.apply(jax.tree.map(lambda x: x[0], critic_params), batch.obs, a)
         loss = -jnp.mean(expected_return(q0))
         if config.actor_preactivation_penalty:  # a Python float: 0 adds nothing to the program
-            loss = loss + config.actor_preactivation_penalty * jnp.mean(jnp.square(u))
+            margin = config.actor_preactivation_margin
+            excess = jnp.maximum(jnp.abs(u) - margin, 0.0) if margin else u
+            loss = loss + config.actor_preactivation_penalty * jnp.mean(jnp.square(excess))
         return loss
 
     def update_actor_and_targets(operand):

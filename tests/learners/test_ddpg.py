@@ -62,7 +62,8 @@ def test_defaults_are_lillicrap_and_td3_switches():
     "field, value",
     [("tau", 0.0), ("tau", 2.0), ("exploration", "eps"), ("policy_delay", 0),
      ("loss", "l3"), ("ou_sigma", -0.1), ("critic_weight_decay", -1.0), ("gamma", 0.0),
-     ("critic_atoms", 0), ("critic_v_min", 30.0), ("actor_preactivation_penalty", -1.0)],
+     ("critic_atoms", 0), ("critic_v_min", 30.0), ("actor_preactivation_penalty", -1.0),
+     ("actor_preactivation_margin", -1.0)],
 )  # fmt: skip
 def test_config_validation_names_field(field, value):
     with pytest.raises(ValueError, match=field):
@@ -128,12 +129,15 @@ def _pinned_at_the_bound(state):
     return state.replace(params=params)
 
 
-@pytest.mark.parametrize("penalty", [0.0, 1e-3])
-def test_preactivation_penalty_brings_a_saturated_actor_back(penalty):
+@pytest.mark.parametrize("penalty, margin", [(0.0, 0.0), (1e-3, 0.0), (1e-3, 3.0)])
+def test_preactivation_penalty_brings_a_saturated_actor_back(penalty, margin):
     """Once tanh rounds to the bound its gradient is exactly zero, so the actor stays pinned
     whatever the critic learns; the penalty on the pre-activation gives Adam a gradient that
-    pulls it inside, where the critic's takes it on towards the better action."""
-    config = dataclasses.replace(SMALL, actor_preactivation_penalty=penalty)
+    pulls it inside, where the critic's takes it on towards the better action. With a margin
+    it pulls only to the margin, which is enough for the critic's gradient to take over."""
+    config = dataclasses.replace(
+        SMALL, actor_preactivation_penalty=penalty, actor_preactivation_margin=margin
+    )
     learner = make_ddpg(config, obs_dim=3, action_bound=BOUND)
     state = jax.jit(learner.init, static_argnums=2)(jax.random.key(0), jnp.zeros(3), 1)
     state = _pinned_at_the_bound(state)
@@ -147,6 +151,26 @@ def test_preactivation_penalty_brings_a_saturated_actor_back(penalty):
         assert np.mean(action == 1.0) < 0.1 and np.mean(action) < 0.0
     else:
         np.testing.assert_array_equal(action, 1.0)
+
+
+def test_a_margin_leaves_an_actor_inside_it_untouched():
+    """A fresh actor's pre-activations are small: with a margin the penalty adds nothing, so
+    the update equals the one without a penalty bit for bit; without a margin it does not."""
+    learner = make_ddpg(SMALL, obs_dim=3, action_bound=BOUND)
+    state = jax.jit(learner.init, static_argnums=2)(jax.random.key(0), jnp.zeros(3), 1)
+    batch = _one_step_batch(jax.random.key(1), lambda o, a: -jnp.sum(a, axis=-1))
+
+    def actor_after(**fields):
+        updated = make_ddpg(dataclasses.replace(SMALL, **fields), obs_dim=3, action_bound=BOUND)
+        new, _ = jax.jit(updated.update)(jax.random.key(2), state, batch)
+        return jax.tree.leaves(new.params["actor"])
+
+    plain = actor_after()
+    inside = actor_after(actor_preactivation_penalty=1.0, actor_preactivation_margin=3.0)
+    for a, b in zip(plain, inside, strict=True):
+        np.testing.assert_array_equal(a, b)
+    pulled = actor_after(actor_preactivation_penalty=1.0)
+    assert any(not np.array_equal(a, b) for a, b in zip(plain, pulled, strict=True))
 
 
 @pytest.mark.parametrize("algo", ["ddpg", "td3"])
