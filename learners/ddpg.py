@@ -166,6 +166,11 @@ class DDPGConfig:
         check_range(
             "actor_preactivation_margin", self.actor_preactivation_margin, 0.0, _INF, high_open=True
         )
+        if self.actor_preactivation_margin and not self.actor_preactivation_penalty:
+            raise ValueError(
+                f"actor_preactivation_margin={self.actor_preactivation_margin!r} shapes a penalty "
+                "that is off; allowed only with actor_preactivation_penalty > 0"
+            )
         if not self.critic_v_min < self.critic_v_max:
             raise ValueError(
                 f"critic_v_min={self.critic_v_min!r} must be below "

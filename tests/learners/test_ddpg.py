@@ -153,6 +153,11 @@ def test_preactivation_penalty_brings_a_saturated_actor_back(penalty, margin):
         np.testing.assert_array_equal(action, 1.0)
 
 
+def test_a_margin_without_a_penalty_is_refused():
+    with pytest.raises(ValueError, match="actor_preactivation_margin=3.0 .*actor_preactivation_penalty > 0"):
+        DDPGConfig(actor_preactivation_margin=3.0)
+
+
 def test_a_margin_leaves_an_actor_inside_it_untouched():
     """A fresh actor's pre-activations are small: with a margin the penalty adds nothing, so
     the update equals the one without a penalty bit for bit; without a margin it does not."""
