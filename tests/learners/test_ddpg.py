@@ -154,7 +154,9 @@ def test_preactivation_penalty_brings_a_saturated_actor_back(penalty, margin):
 
 
 def test_a_margin_without_a_penalty_is_refused():
-    with pytest.raises(ValueError, match="actor_preactivation_margin=3.0 .*actor_preactivation_penalty > 0"):
+    with pytest.raises(
+        ValueError, match="actor_preactivation_margin=3.0 .*actor_preactivation_penalty > 0"
+    ):
         DDPGConfig(actor_preactivation_margin=3.0)
 
 
