@@ -37,14 +37,11 @@ def emit(record: dict, path: str | None = None) -> None:
             f.write(line + "\n")
 
 
-def first_folder_without_checkpoints(folders) -> str | None:
-    """The first of `folders` that is not a `jaxswarm.run --out` folder with checkpoints/, after
-    saying so on stderr (the scripts then exit 2); None when every one has them."""
+def first_folder_without(folders, entry: str = "checkpoints/") -> str | None:
+    """The first of `folders` that lacks `entry` (checkpoints/, config.json) of a `jaxswarm.run
+    --out` folder, after saying so on stderr (the scripts then exit 2); None when none lacks it."""
     for folder in folders:
-        if not os.path.isdir(os.path.join(folder, "checkpoints")):
-            print(
-                f"error: {folder} has no checkpoints/ (a jaxswarm.run --out folder)",
-                file=sys.stderr,
-            )
+        if not os.path.exists(os.path.join(folder, entry.rstrip("/"))):
+            print(f"error: {folder} has no {entry} (a jaxswarm.run --out folder)", file=sys.stderr)
             return folder
     return None

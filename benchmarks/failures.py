@@ -20,7 +20,7 @@ import sys
 import jax
 import numpy as np
 
-from benchmarks.common import first_folder_without_checkpoints
+from benchmarks.common import first_folder_without
 from jaxswarm import evaluation
 from jaxswarm.analysis import load_run
 from jaxswarm.files import write_json_atomically
@@ -98,7 +98,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("runs", nargs="+", help="jaxswarm.run output folders")
     args = parser.parse_args(argv)
-    if first_folder_without_checkpoints(args.runs) is not None:
+    if first_folder_without(args.runs) is not None:
         return 2
     for folder in args.runs:
         record = failures(folder)

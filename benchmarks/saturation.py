@@ -22,7 +22,7 @@ import sys
 import jax
 import jax.numpy as jnp
 
-from benchmarks.common import first_folder_without_checkpoints
+from benchmarks.common import first_folder_without
 from jaxswarm import evaluation
 from jaxswarm.analysis import load_run
 from jaxswarm.files import write_json_atomically
@@ -106,14 +106,10 @@ def main(argv=None) -> int:
         if value < 1:
             print(f"error: {name} {value} is out of range; allowed >= 1", file=sys.stderr)
             return 2
-    if not args.at_init and first_folder_without_checkpoints(args.runs) is not None:
+    if not args.at_init and first_folder_without(args.runs, "checkpoints/") is not None:
         return 2
-    for folder in args.runs:  # every folder checked before any is measured
-        if not os.path.isfile(os.path.join(folder, "config.json")):
-            print(
-                f"error: {folder} has no config.json (a jaxswarm.run --out folder)", file=sys.stderr
-            )
-            return 2
+    if first_folder_without(args.runs, "config.json") is not None:
+        return 2
     for folder in args.runs:
         try:
             record = saturation(folder, args.layouts, args.ticks, args.at_init)
