@@ -119,11 +119,15 @@ def _pace_lines(results, every):
         return []
     remaining = [c for c in every if "train_wall_s" not in results.get(c["name"], {})]
     left = sum(estimate_seconds(c) for c in remaining) * ratio / 3600
-    return [
+    lines = [
         f"Those {counted} took {ratio:.1f} times their estimate (training, selection and",
-        "evaluations, measured on a machine whose speed varied about 3x between days); at that",
-        f"pace the other {len(remaining)} cells need {left:.1f} h.",
+        "evaluations, measured on a machine whose speed varied about 3x between days)"
+        + ("; at that" if remaining else "."),
     ]
+    if remaining:
+        others = "cell needs" if len(remaining) == 1 else "cells need"
+        lines.append(f"pace the other {len(remaining)} {others} {left:.1f} h.")
+    return lines
 
 
 def _table(results, columns, rows, layouts=""):

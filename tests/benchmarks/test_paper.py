@@ -94,6 +94,18 @@ def test_the_pace_compares_the_cells_run_with_their_estimates():
     assert records.pace(results, [first, second]) == (1, pytest.approx(3.0))
 
 
+def test_the_pace_line_counts_the_cells_left_and_says_nothing_of_none():
+    first, second, third = cells.grid()[:3]
+    results = {first["name"]: {"train_wall_s": 2 * cells.estimate_seconds(first)}}
+    left_two = " ".join(report._pace_lines(results, [first, second, third]))
+    assert "the other 2 cells need" in left_two
+    left_one = " ".join(report._pace_lines(results, [first, second]))
+    assert f"the other 1 cell needs {2 * cells.estimate_seconds(second) / 3600:.1f} h." in left_one
+    results[second["name"]] = {"train_wall_s": 2 * cells.estimate_seconds(second)}
+    none_left = " ".join(report._pace_lines(results, [first, second]))
+    assert none_left.endswith("between days).") and "other" not in none_left
+
+
 def test_a_cell_that_chose_its_policies_records_which_and_the_last_iterates(tmp_path):
     chosen = {
         "policy": "chosen on the selection layouts",
