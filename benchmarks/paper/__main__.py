@@ -67,10 +67,10 @@ def main(argv=None):
         )
         counted, ratio = pace(load_results(args.root), every)
         if ratio is not None and args.ticks is None and args.seeds is None:
+            left = f": at that pace {total * ratio / 3600:.1f} h for the {len(todo)} left"
             print(
                 f"the {counted} cells run so far without a note of other work beside them took "
-                f"{ratio:.1f}x their estimates: at that pace "
-                f"{total * ratio / 3600:.1f} h",
+                f"{ratio:.1f}x their estimates" + (left if todo else ""),
                 flush=True,
             )
         for c in todo:

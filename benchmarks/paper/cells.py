@@ -90,8 +90,11 @@ PAPER_BUDGET_TICKS = 1_000_000
 # its IC as 0.87 of that, IC's share in the earlier estimate (IC from a 3-seed TD3-IC lever run,
 # 685 s for 3 x 30k with other work beside it); the paper preset's from
 # benchmarks.train_throughput on a quiet machine (2026-12-18, one environment, one seed unvmapped
-# as the CLI runs it: DQN-IC 4,269 ticks/s, DQN-GSP 420, TD3-IC 376, TD3-GSP 197), its
-# evaluations not counted. Those rates are the cores' fast phase; in their slow one the same
+# as the CLI runs it: DQN-IC 4,269 ticks/s, TD3-IC 376, TD3-GSP 197), its evaluations not
+# counted, except its DQN family's GSP, which is measured on the two paper-budget GSP cells that
+# trained with nothing beside them (paper_budget-dqn-gsp-2-n4 and paper_budget-ddqn-gsp-2-n4:
+# 3386 and 3269 s for 1 000 000 ticks, evaluations included; the benchmark's 420 ticks/s gave
+# 41 min a cell). The benchmark's rates are the cores' fast phase; in their slow one the same
 # programs run about 1.45 times slower (benchmarks/README.md, "Training throughput").
 SECONDS_PER_TICK = {
     ("strong", "dqn", "ic"): 0.0016,
@@ -103,7 +106,7 @@ SECONDS_PER_TICK = {
     ("fast", "ddpg", "ic"): 0.0070,
     ("fast", "ddpg", "gsp"): 0.0080,
     ("paper", "dqn", "ic"): 0.00023,
-    ("paper", "dqn", "gsp"): 0.0024,
+    ("paper", "dqn", "gsp"): 0.0033,
     ("paper", "ddpg", "ic"): 0.0027,
     ("paper", "ddpg", "gsp"): 0.0051,
 }

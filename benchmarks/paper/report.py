@@ -120,9 +120,9 @@ def _pace_lines(results, every):
     remaining = [c for c in every if "train_wall_s" not in results.get(c["name"], {})]
     left = sum(estimate_seconds(c) for c in remaining) * ratio / 3600
     lines = [
-        f"Those {counted} took {ratio:.1f} times their estimate (training, selection and",
-        "evaluations, measured on a machine whose speed varied about 3x between days)"
-        + ("; at that" if remaining else "."),
+        f"Of those, the {counted} timed with nothing else running took {ratio:.1f} times their",
+        "estimate (training, selection and evaluations, measured on a machine whose speed varied",
+        "about 3x between days)" + ("; at that" if remaining else "."),
     ]
     if remaining:
         others = "cell needs" if len(remaining) == 1 else "cells need"

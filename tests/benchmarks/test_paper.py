@@ -99,11 +99,31 @@ def test_the_pace_line_counts_the_cells_left_and_says_nothing_of_none():
     results = {first["name"]: {"train_wall_s": 2 * cells.estimate_seconds(first)}}
     left_two = " ".join(report._pace_lines(results, [first, second, third]))
     assert "the other 2 cells need" in left_two
+    assert left_two.startswith("Of those, the 1 timed with nothing else running took 2.0 times")
     left_one = " ".join(report._pace_lines(results, [first, second]))
     assert f"the other 1 cell needs {2 * cells.estimate_seconds(second) / 3600:.1f} h." in left_one
     results[second["name"]] = {"train_wall_s": 2 * cells.estimate_seconds(second)}
     none_left = " ".join(report._pace_lines(results, [first, second]))
     assert none_left.endswith("between days).") and "other" not in none_left
+
+
+def test_the_list_gives_the_pace_and_the_hours_left_only_while_cells_are_left(tmp_path, capsys):
+    first, second = cells.grid()[:2]
+    record = {
+        "name": first["name"],
+        "per_seed": {"0": 0.5},
+        "success_rate": 0.5,
+        "train_wall_s": 2 * cells.estimate_seconds(first),
+    }
+    (tmp_path / f"{first['name']}.json").write_text(json.dumps(record))
+    cli.main(["--list", first["name"], second["name"], "--root", str(tmp_path)])
+    out = capsys.readouterr().out
+    assert "took 2.0x their estimates: at that pace" in out
+    assert "h for the 1 left" in out
+    cli.main(["--list", first["name"], "--root", str(tmp_path)])
+    out = capsys.readouterr().out
+    assert out.startswith("0 of 1 cells to run")
+    assert "took 2.0x their estimates\n" in out and "at that pace" not in out
 
 
 def test_a_cell_that_chose_its_policies_records_which_and_the_last_iterates(tmp_path):
