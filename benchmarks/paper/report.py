@@ -118,13 +118,13 @@ def _pace_lines(results, every):
     if ratio is None:
         return []
     remaining = [c for c in every if "train_wall_s" not in results.get(c["name"], {})]
-    left = sum(estimate_seconds(c) for c in remaining) * ratio / 3600
     lines = [
         f"Of those, the {counted} timed with nothing else running took {ratio:.1f} times their",
         "estimate (training, selection and evaluations, measured on a machine whose speed varied",
         "about 3x between days)" + ("; at that" if remaining else "."),
     ]
     if remaining:
+        left = sum(estimate_seconds(c) for c in remaining) * ratio / 3600
         others = "cell needs" if len(remaining) == 1 else "cells need"
         lines.append(f"pace the other {len(remaining)} {others} {left:.1f} h.")
     return lines
