@@ -22,7 +22,11 @@ fp32 rate of XLA's matrix product over chains of products at the update's own sh
 hidden x hidden) and one large square product; `fraction_of_peak` = achieved / peak. Beside the
 loop's rate, `update_only_per_s` times the learning iteration alone (a scan of updates on one
 sampled batch each), so `loop_over_update_only` says what the environment, acting and replay
-cost on top of the updates. SPEC section 8's estimate of the two cores' peak (330 GFLOP/s) stays
+cost on top of the updates. The two cores switch between two speeds from minute to minute
+(benchmarks/README.md), so the loop and the update-only scan are timed in alternation, `ROUNDS`
+times, and the ratio is the median of each round's own ratio
+(`loop_over_update_only_rounds`): timed minutes apart, the two could land on different speeds.
+SPEC section 8's estimate of the two cores' peak (330 GFLOP/s) stays
 in `spec_peak_gflop_per_s` for comparison.
 """
 
@@ -42,6 +46,7 @@ SPEC_PEAK_GFLOPS = 330.0  # SPEC section 8's estimate for the two cores, not a m
 PEAK_CHAIN = 32  # products per timed chain
 LARGE_SQUARE = 1024
 STEADY_CHUNKS = 3  # timed chunks after the compiling one; the loop's rate is the best of them
+ROUNDS = 3  # one seed: rounds of loop chunks, each followed by an update-only scan
 
 
 def _best_seconds(fn, *args, repeats=5):
@@ -83,8 +88,10 @@ def measured_peak(shapes):
     return {"peak_gflop_per_s": max(rates.values()), "peak_shapes": rates}
 
 
-def update_only_rate(trainer, single, num_updates=200):
-    """Learning iterations per second alone (single seed): a scan of sample-and-update."""
+def make_update_only(trainer, num_updates=200):
+    """-> rate(carry): learning iterations per second alone (single seed), the best of a few
+    scans of sample-and-update on the carry's learner and replay. Compiled once, so that it can
+    be timed again between loop chunks."""
     from jaxswarm import methods
     from jaxswarm.train import make_learner
 
@@ -98,8 +105,12 @@ def update_only_rate(trainer, single, num_updates=200):
 
         return jax.lax.scan(one, learner_state, jax.random.split(key, num_updates))[0]
 
-    seconds = _best_seconds(jax.jit(updates), jax.random.key(1), single.learner, single.replay)
-    return num_updates / seconds
+    run = jax.jit(updates)
+
+    def rate(single):
+        return num_updates / _best_seconds(run, jax.random.key(1), single.learner, single.replay)
+
+    return rate
 
 
 def iteration_flops(trainer, carry, step):
@@ -176,19 +187,34 @@ def make_timed_loop(config, num_seeds, num_ticks):
 def measure(algo, method, num_seeds, num_ticks, num_envs, peak):
     config = loop_config(algo, method, num_envs)
     trainer, timed, first_s = make_timed_loop(config, num_seeds, num_ticks)
-    # The best of a few chunks, as the update-only rate is the best of a few scans.
-    carry, steady_s = timed()
-    for _ in range(STEADY_CHUNKS - 1):
-        carry, seconds = timed()
-        steady_s = min(steady_s, seconds)
+    update_only = make_update_only(trainer) if num_seeds == 1 else None
+    # Each round: the best of a few chunks, as the update-only rate is the best of a few scans,
+    # then (one seed) the update-only scan right after it, on the same speed of the cores.
+    loop_s, only_rates = [], []
+    for _ in range(ROUNDS if update_only else 1):
+        best = float("inf")
+        for _ in range(STEADY_CHUNKS):
+            carry, seconds = timed()
+            best = min(best, seconds)
+        loop_s.append(best)
+        if update_only:
+            only_rates.append(update_only(carry))
+    steady_s = min(loop_s)
     ticks_per_s = num_ticks / steady_s
     single = carry if num_seeds == 1 else jax.tree.map(lambda x: x[0], carry)
     flops = update_flops(trainer, single)
     updates_per_s = ticks_per_s * config.updates_per_tick * num_seeds
-    only = update_only_rate(trainer, single) if num_seeds == 1 else None
-    timing = {} if only is None else {
-        "update_only_per_s": only, "loop_over_update_only": updates_per_s / only
-    }  # fmt: skip
+    timing = {}
+    if update_only:
+        ratios = [
+            num_ticks / s * config.updates_per_tick / only
+            for s, only in zip(loop_s, only_rates, strict=True)
+        ]
+        timing = {
+            "update_only_per_s": max(only_rates),
+            "loop_over_update_only": float(np.median(ratios)),
+            "loop_over_update_only_rounds": ratios,
+        }
     return {
         "benchmark": "train_throughput",
         "algo": algo,

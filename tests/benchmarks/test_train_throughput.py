@@ -95,3 +95,27 @@ def test_one_seed_runs_the_clis_single_seed_program_and_more_are_vmapped():
     _, timed, _ = train_throughput.make_timed_loop(config, num_seeds=2, num_ticks=3)
     carry, _ = timed()
     assert carry.tick.shape == (2,) and carry.tick.tolist() == [6, 6]
+
+
+def test_the_loops_ratio_is_the_median_of_rounds_each_timed_beside_its_own_update_scan(
+    monkeypatch,
+):
+    """The cores switch speeds between minutes: a fast loop chunk set against a slow
+    update-only scan would overstate the ratio, so each round's loop is set against the scan
+    timed right after it. Round 2 ran fast on both; its best figures alone would give 0.5."""
+    chunk_s = iter([1.0, 1.2, 1.1, 0.5, 0.6, 0.7, 1.0, 1.3, 1.4])  # three chunks a round
+    only_rates = iter([125.0, 400.0, 100.0])  # updates/s of the scan after each round
+
+    def fake_loop(config, num_seeds, num_ticks):
+        return "trainer", lambda: ("carry", next(chunk_s)), 2.0
+
+    monkeypatch.setattr(train_throughput, "make_timed_loop", fake_loop)
+    monkeypatch.setattr(
+        train_throughput, "make_update_only", lambda trainer: lambda carry: next(only_rates)
+    )
+    monkeypatch.setattr(train_throughput, "update_flops", lambda trainer, carry: 1e9)
+    peak = {"peak_gflop_per_s": 100.0, "peak_shapes": {}}
+    record = train_throughput.measure("dqn", "ic", 1, 100, 1, peak)
+    assert record["loop_over_update_only_rounds"] == [0.8, 0.5, 1.0]
+    assert record["loop_over_update_only"] == 0.8
+    assert record["updates_per_s"] == 200.0 and record["update_only_per_s"] == 400.0
