@@ -215,6 +215,8 @@ def strong_config(**fields) -> TrainConfig:
     DQN learning rate of 1e-3 instead of 3e-4), 60k
     ticks, so that the gate's curriculum reaches its final opening with half the run left,
     constant learning rates for TD3 (it is still learning when its shorter grid budget ends),
+    a hinge on TD3's pre-tanh actions past 3 (an actor pinned at the wheel bound hears almost
+    nothing from its critic; the hinge pulls it back and leaves any other actor alone),
     progress towards the gate's opening rather than straight at the goal while the gate is in
     the way (a training reward only; without a gate nothing changes), and the run's result is
     its best greedy policy on 200 selection layouts, scored every 3 chunks, not its last
@@ -232,6 +234,9 @@ def strong_config(**fields) -> TrainConfig:
             "ddpg.critic_layer_norm": True,
             "td3.critic_layer_norm": True,
             "td3.lr_anneal": False,
+            # the actor hinge: pulls back only actions within 0.5% of the wheel bound
+            "td3.actor_preactivation_penalty": 1e-3,
+            "td3.actor_preactivation_margin": 3.0,
             "env.progress_route": "gate_opening",
         },
     )

@@ -62,6 +62,16 @@ DQN_SLOW_LR_WHY = (
     '"Learning levers"), so the strong preset now gives DQN 1e-3 and the grid reruns them'
 )
 
+# The strong preset's TD3 cells from before it added the actor hinge (2026-12-22); the grid
+# moves each here as it retrains it.
+TD3_NO_HINGE = os.path.join("benchmarks", "results", "paper_strong_td3_no_hinge")
+TD3_NO_HINGE_WHY = (
+    "trained with the strong preset before it added a hinge on TD3's pre-tanh actions past 3 "
+    "(`td3.actor_preactivation_penalty`, docs/FIDELITY.md): a TD3-GSP seed with 8 robots and "
+    "failures held every action at the wheel bound and scored 0%, and with the hinge it learns, "
+    "so the grid reruns them"
+)
+
 
 @dataclasses.dataclass(frozen=True)
 class Stage:
@@ -84,6 +94,12 @@ STRONG_HISTORY = (
         GATE_UNFINISHED_WHY,
     ),
     Stage(DQN_SLOW_LR, "strong, DQN at 3e-4 (5 seeds)", "DQN at 3e-4", DQN_SLOW_LR_WHY),
+    Stage(
+        TD3_NO_HINGE,
+        "strong, TD3 without the hinge (5 seeds)",
+        "TD3 without the hinge",
+        TD3_NO_HINGE_WHY,
+    ),
 )
 
 # Cells run at a budget the grid no longer uses, kept as the reason it changed (Table II's).

@@ -81,33 +81,45 @@ def _budget_lines(results):
 
 def learner_changes(record):
     """{field: (the cell's value, the preset's value now)} for the fields of the cell's learner
-    that its preset has changed since the cell trained (fields either side lacks are left out)."""
+    that its preset has changed since the cell trained. A field the cell's record lacks was added
+    after it trained, and the code before it did what the field's default does, so it counts as
+    that default; a field the preset no longer has is left out."""
     from jaxswarm.config import PRESETS  # here: the report needs JAX only for this
 
     preset = record.get("preset")
     trained = record.get("config", {}).get("config", {}).get(record["algo"])
     if preset not in PRESETS or not trained:
         return {}
-    now = PRESETS[preset](algo=record["algo"]).learner
-    now = json.loads(json.dumps(dataclasses.asdict(now)))  # tuples as the JSON's lists
-    return {k: (v, now[k]) for k, v in trained.items() if k in now and now[k] != v}
+    learner = PRESETS[preset](algo=record["algo"]).learner
+    defaults = {
+        f.name: f.default
+        for f in dataclasses.fields(learner)
+        if f.default is not dataclasses.MISSING
+    }
+    # tuples as the JSON's lists
+    now, defaults = json.loads(json.dumps([dataclasses.asdict(learner), defaults]))
+    was = {k: trained.get(k, defaults.get(k)) for k in now if k in trained or k in defaults}
+    return {k: (v, now[k]) for k, v in was.items() if v != now[k]}
 
 
 def _stale_lines(results):
-    """The cells whose learner settings their preset has changed since they trained."""
-    stale = {name: learner_changes(r) for name, r in sorted(results.items())}
-    stale = {name: changes for name, changes in stale.items() if changes}
-    if not stale:
+    """The cells whose learner settings their preset has changed since they trained, grouped
+    by the change."""
+    groups = {}
+    for name, record in sorted(results.items()):
+        changes = learner_changes(record)
+        if changes:
+            said = ", ".join(
+                f"{k} {was} where the preset now has {now}" for k, (was, now) in changes.items()
+            )
+            groups.setdefault(said, []).append(name)
+    if not groups:
         return []
+    count = sum(len(names) for names in groups.values())
     return [
-        f"{len(stale)} {'cell' if len(stale) == 1 else 'cells'} trained with learner settings "
+        f"{count} {'cell' if count == 1 else 'cells'} trained with learner settings "
         "their preset has changed since, and not trained again yet: "
-        + "; ".join(
-            f"{name} ("
-            + ", ".join(f"{k} {was} where the preset now has {now}" for k, (was, now) in c.items())
-            + ")"
-            for name, c in stale.items()
-        )
+        + "; ".join(f"{', '.join(names)} ({said})" for said, names in groups.items())
         + "."
     ]
 

@@ -487,4 +487,14 @@ def test_a_cell_whose_preset_changed_its_learner_since_is_named_with_the_change(
     line = report._stale_lines({record["name"]: record})[0]
     assert line.startswith("1 cell trained") and "table1-dqn-ic-2-n4 (lr 0.0001234 where" in line
     assert report.learner_changes(dict(record, preset="paper")) != {}  # paper's lr is 1e-4
+    # A cell trained before a field existed trained as its default does: TD3 cells from before
+    # the actor hinge lack its fields, and the strong preset now sets them.
+    td3 = json.loads(json.dumps(dataclasses.asdict(strong_config(algo="td3"))))
+    del td3["td3"]["actor_preactivation_penalty"], td3["td3"]["actor_preactivation_margin"]
+    old_td3 = {"name": "table1-td3-ic-2-n4", "algo": "td3", "preset": "strong"}
+    old_td3["config"] = {"config": td3}
+    assert report.learner_changes(old_td3) == {
+        "actor_preactivation_penalty": (0.0, 1e-3),
+        "actor_preactivation_margin": (0.0, 3.0),
+    }
     assert report._stale_lines({}) == []
