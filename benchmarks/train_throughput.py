@@ -26,8 +26,8 @@ cost on top of the updates. The two cores switch between two speeds from minute 
 (benchmarks/README.md), so the loop and the update-only scan are timed in alternation, `ROUNDS`
 times, and the ratio is the median of each round's own ratio
 (`loop_over_update_only_rounds`): timed minutes apart, the two could land on different speeds.
-SPEC section 8's estimate of the two cores' peak (330 GFLOP/s) stays
-in `spec_peak_gflop_per_s` for comparison.
+SPEC section 8's estimate of the two cores' peak (330 GFLOP/s) stays in `spec_peak_gflop_per_s`
+for comparison.
 """
 
 import argparse
