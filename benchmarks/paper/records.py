@@ -201,3 +201,26 @@ class BusyNotes:
 
     def footnotes(self):
         return [f"({i + 1}) {note}." for i, note in enumerate(self.notes)]
+
+
+def learner_changes(record):
+    """{field: (the cell's value, the preset's value now)} for the fields of the cell's learner
+    that its preset has changed since the cell trained. A field the cell's record lacks was added
+    after it trained, and the code before it did what the field's default does, so it counts as
+    that default; a field the preset no longer has is left out."""
+    from jaxswarm.config import PRESETS  # here: reading records needs JAX only for this
+
+    preset = record.get("preset")
+    trained = record.get("config", {}).get("config", {}).get(record["algo"])
+    if preset not in PRESETS or not trained:
+        return {}
+    learner = PRESETS[preset](algo=record["algo"]).learner
+    defaults = {
+        f.name: f.default
+        for f in dataclasses.fields(learner)
+        if f.default is not dataclasses.MISSING
+    }
+    # tuples as the JSON's lists
+    now, defaults = json.loads(json.dumps([dataclasses.asdict(learner), defaults]))
+    was = {k: trained.get(k, defaults.get(k)) for k in now if k in trained or k in defaults}
+    return {k: (v, now[k]) for k, v in was.items() if v != now[k]}

@@ -1,7 +1,6 @@
 """The report: docs/RESULTS.md generated from the cell records (never typed by hand), with the
 learning-curve figures beside it and the READMEs' generated blocks."""
 
-import dataclasses
 import json
 import os
 
@@ -42,6 +41,7 @@ from benchmarks.paper.records import (
     SUPERSEDED_WHY,
     BusyNotes,
     fmt,
+    learner_changes,
     load_results,
     pace,
     scripted_rates,
@@ -77,29 +77,6 @@ def _budget_lines(results):
         f"{done} of them have been run, {hours:.1f} h of training in all.",
     ]
     return lines + _pace_lines(results, every) + _stale_lines(results) + [""]
-
-
-def learner_changes(record):
-    """{field: (the cell's value, the preset's value now)} for the fields of the cell's learner
-    that its preset has changed since the cell trained. A field the cell's record lacks was added
-    after it trained, and the code before it did what the field's default does, so it counts as
-    that default; a field the preset no longer has is left out."""
-    from jaxswarm.config import PRESETS  # here: the report needs JAX only for this
-
-    preset = record.get("preset")
-    trained = record.get("config", {}).get("config", {}).get(record["algo"])
-    if preset not in PRESETS or not trained:
-        return {}
-    learner = PRESETS[preset](algo=record["algo"]).learner
-    defaults = {
-        f.name: f.default
-        for f in dataclasses.fields(learner)
-        if f.default is not dataclasses.MISSING
-    }
-    # tuples as the JSON's lists
-    now, defaults = json.loads(json.dumps([dataclasses.asdict(learner), defaults]))
-    was = {k: trained.get(k, defaults.get(k)) for k in now if k in trained or k in defaults}
-    return {k: (v, now[k]) for k, v in was.items() if v != now[k]}
 
 
 def _stale_lines(results):

@@ -14,7 +14,7 @@ from benchmarks.paper.cells import (
     gate_every,
     scoring_every,
 )
-from benchmarks.paper.records import ROOT, cell_path
+from benchmarks.paper.records import ROOT, cell_path, learner_changes
 from jaxswarm.config import strong_config
 from jaxswarm.files import write_json_atomically
 
@@ -156,4 +156,16 @@ def from_scratch_command(record):
     config = record["config"]
     ticks = config["config"].get("total_ticks", "?")
     out = os.path.join(ROOT, record["name"])
-    return "python -m jaxswarm.run " + " ".join(cell_argv(c, ticks, config["seeds"], out))
+    argv = cell_argv(c, ticks, config["seeds"], out)
+    # Where the preset has changed the learner since, today's preset alone would not train
+    # what the record holds: the command sets the fields back to what the cell trained with.
+    for field, (was, _) in learner_changes(record).items():
+        argv += ["--set", f"{record['algo']}.{field}={_set_text(was)}"]
+    return "python -m jaxswarm.run " + " ".join(argv)
+
+
+def _set_text(value):
+    """A record's JSON value as `--set` reads it back (jaxswarm.config._convert)."""
+    if isinstance(value, str):
+        return value
+    return json.dumps(value).replace(" ", "")

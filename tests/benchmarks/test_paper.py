@@ -480,21 +480,49 @@ def test_a_cell_whose_preset_changed_its_learner_since_is_named_with_the_change(
     trained = json.loads(json.dumps(dataclasses.asdict(strong_config(algo="dqn"))))
     record = {"name": "table1-dqn-ic-2-n4", "algo": "dqn", "preset": "strong"}
     record["config"] = {"config": trained}
-    assert report.learner_changes(record) == {}
+    assert records.learner_changes(record) == {}
     trained["dqn"]["lr"] = 1.234e-4
     trained["dqn"]["a_field_the_preset_no_longer_has"] = 1
-    assert report.learner_changes(record) == {"lr": (1.234e-4, strong_config().dqn.lr)}
+    assert records.learner_changes(record) == {"lr": (1.234e-4, strong_config().dqn.lr)}
     line = report._stale_lines({record["name"]: record})[0]
     assert line.startswith("1 cell trained") and "table1-dqn-ic-2-n4 (lr 0.0001234 where" in line
-    assert report.learner_changes(dict(record, preset="paper")) != {}  # paper's lr is 1e-4
+    assert records.learner_changes(dict(record, preset="paper")) != {}  # paper's lr is 1e-4
     # A cell trained before a field existed trained as its default does: TD3 cells from before
     # the actor hinge lack its fields, and the strong preset now sets them.
     td3 = json.loads(json.dumps(dataclasses.asdict(strong_config(algo="td3"))))
     del td3["td3"]["actor_preactivation_penalty"], td3["td3"]["actor_preactivation_margin"]
     old_td3 = {"name": "table1-td3-ic-2-n4", "algo": "td3", "preset": "strong"}
     old_td3["config"] = {"config": td3}
-    assert report.learner_changes(old_td3) == {
+    assert records.learner_changes(old_td3) == {
         "actor_preactivation_penalty": (0.0, 1e-3),
         "actor_preactivation_margin": (0.0, 3.0),
     }
     assert report._stale_lines({}) == []
+
+
+def test_a_stale_cells_command_trains_what_the_cell_trained_not_todays_preset():
+    import dataclasses
+    import shlex
+
+    from jaxswarm import run
+    from jaxswarm.config import strong_config
+
+    config = strong_config(algo="td3", method="ic", obstacles="2", num_robots=4)
+    trained = json.loads(json.dumps(dataclasses.asdict(config)))
+    del trained["td3"]["actor_preactivation_penalty"], trained["td3"]["actor_preactivation_margin"]
+    trained["td3"]["hidden"] = [64, 32]  # a tuple field, to check its spelling on the command
+    record = dict(
+        name="table1-td3-ic-2-n4", part="table1", algo="td3", method="ic", obstacles="2",
+        robots=4, failures=False, extra={}, preset="strong",
+        config={"config": trained, "seeds": 5},
+    )  # fmt: skip
+    command = running.from_scratch_command(record)
+    assert "--set td3.actor_preactivation_penalty=0.0" in command
+    args = run.build_parser().parse_args(shlex.split(command)[3:])
+    rebuilt = json.loads(json.dumps(dataclasses.asdict(run.make_config(args).learner)))
+    assert rebuilt == dict(
+        trained["td3"], actor_preactivation_penalty=0.0, actor_preactivation_margin=0.0
+    )
+    # A cell trained as the preset trains today gets no such --set.
+    record["config"]["config"] = json.loads(json.dumps(dataclasses.asdict(config)))
+    assert "--set td3." not in running.from_scratch_command(record)
