@@ -55,8 +55,8 @@ def ray_distances(robot_pos, robot_heading, layout, has_gate=True):
     px, py = robot_pos[:, 0:1], robot_pos[:, 1:2]  # (N, 1)
     r = geo.ROBOT_RADIUS
 
-    def to_disc(centre, radius):
-        qx, qy = px - centre[0], py - centre[1]  # (N, 1): robot centre relative to disc centre
+    def to_disc(cx, cy, radius):
+        qx, qy = px - cx, py - cy  # (N, 1): robot centre relative to disc centre
         # With the ray origin o = p + r d: b = d.(o - c) = s + r, |o - c|^2 = |q|^2 + 2 r s + r^2.
         s = dx * qx + dy * qy  # (N, 24)
         b = s + r
@@ -69,14 +69,16 @@ def ray_distances(robot_pos, robot_heading, layout, has_gate=True):
     # One disc at a time, folded into a running minimum: a min over a disc axis would make XLA
     # write every (robot, ray, disc) distance to memory before reducing them, the step's largest
     # array by far; elementwise minima fuse into one loop. The minimum is exact in any order.
-    num_robots = robot_pos.shape[0]
-    robot_index = jnp.arange(num_robots)[:, None]
+    # Robot i's k-th neighbour is robot i + k (mod N): N - 1 rolls visit every other robot
+    # once and never robot i itself, so no self-mask is needed.
     nearest = jnp.full(dx.shape, geo.FAR)
-    for j in range(num_robots):  # robot i never sees itself
-        hit = to_disc(robot_pos[j], geo.ROBOT_RADIUS)
-        nearest = jnp.minimum(nearest, jnp.where(robot_index == j, geo.FAR, hit))
+    for k in range(1, robot_pos.shape[0]):
+        other = jnp.roll(robot_pos, -k, axis=0)
+        hit = to_disc(other[:, 0:1], other[:, 1:2], geo.ROBOT_RADIUS)
+        nearest = jnp.minimum(nearest, hit)
     for k in range(layout.cylinders.shape[0]):
-        nearest = jnp.minimum(nearest, to_disc(layout.cylinders[k], geo.CYLINDER_RADIUS))
+        centre = layout.cylinders[k]
+        nearest = jnp.minimum(nearest, to_disc(centre[0], centre[1], geo.CYLINDER_RADIUS))
     ox, oy = px + r * dx, py + r * dy
     hx, hy = geo.ARENA_HALF_EXTENT[0], geo.ARENA_HALF_EXTENT[1]
     ax, ay = jnp.maximum(jnp.abs(dx), 1e-9), jnp.maximum(jnp.abs(dy), 1e-9)
