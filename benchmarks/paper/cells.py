@@ -81,39 +81,48 @@ EVAL_EVERY_CHUNKS = 3
 # The paper's own setting (`--preset paper`, one environment) at the budget its epsilon schedule
 # implies: 1e-6 per step from 1 to 0.01 is about a million learning iterations.
 PAPER_BUDGET_TICKS = 1_000_000
-# Seconds per training tick of one seed on the 2-core machine, by preset, algorithm and method,
-# evaluations included (compile and the final evaluations are the estimate's 60 s): the strong
-# preset's DQN family from table1-dqn-ic-4-n4 and table1-dqn-gsp-4-n4 on a quiet machine (521
-# and 692 s for 5 x 60k ticks; 461 and 630 of them in the training loop, 135 and 146 of those
-# scoring); its DDPG family's GSP from the two DDPG-GSP cells that trained with nothing beside
-# them (table1-ddpg-gsp-2-n4 and table1-ddpg-gsp-gate-n4: 974 and 1136 s for 5 x 20k ticks), and
-# its IC as 0.87 of that, IC's share in the earlier estimate (IC from a 3-seed TD3-IC lever run,
-# 685 s for 3 x 30k with other work beside it); the paper preset's from
-# benchmarks.train_throughput on a quiet machine (2026-12-18, one environment, one seed unvmapped
-# as the CLI runs it: DQN-IC 4,269 ticks/s, TD3-IC 376, TD3-GSP 197), its evaluations not
-# counted, except its DQN family's GSP, which is measured on the two paper-budget GSP cells that
-# trained with nothing beside them (paper_budget-dqn-gsp-2-n4 and paper_budget-ddqn-gsp-2-n4:
-# 3386 and 3269 s for 1 000 000 ticks, evaluations included; the benchmark's 420 ticks/s gave
-# 41 min a cell). The benchmark's rates are the cores' fast phase; in their slow one the same
-# programs run about 1.45 times slower (benchmarks/README.md, "Training throughput").
+# Seconds per training tick of one seed on the 2-core machine, by preset, algorithm and method, the
+# training loop alone (its scorings are SECONDS_PER_SCORED_EPISODE's; compile is the estimate's
+# 60 s). The strong preset's DQN family from the six Table I DQN cells, trained alone at one commit
+# on 2026-12-21 and 22 (3825 s in all, less their scorings at SECONDS_PER_SCORED_EPISODE; GSP 1.45
+# times IC, as the estimate had it); its DDPG family from the chunks' own times (`chunk_s`) of the
+# TD3 cells retrained alone on 2026-12-22 (benchmarks/results/paper_metrics/: IC 507 to 532 s for
+# 5 x 20k ticks, GK and GSP 582 to 644), which do not depend on the robots; the fast preset's as the
+# strong preset's were fitted before, less a quarter for scoring; the paper preset's from
+# benchmarks.train_throughput on a quiet machine (2026-12-18, one environment, one seed unvmapped as
+# the CLI runs it: DQN-IC 4,269 ticks/s, TD3-IC 376, TD3-GSP 197), except its DQN family's GSP,
+# measured on the two paper-budget GSP cells that trained with nothing beside them
+# (paper_budget-dqn-gsp-2-n4 and paper_budget-ddqn-gsp-2-n4: 3386 and 3269 s for 1 000 000 ticks,
+# their few scorings included; the benchmark's 420 ticks/s gave 41 min a cell). The benchmark's
+# rates are the cores' fast phase; in their slow one the same programs run about 1.45 times slower
+# (benchmarks/README.md, "Training throughput").
 SECONDS_PER_TICK = {
-    ("strong", "dqn", "ic"): 0.0016,
-    ("strong", "dqn", "gsp"): 0.0021,
-    ("strong", "ddpg", "ic"): 0.0087,
-    ("strong", "ddpg", "gsp"): 0.0100,
-    ("fast", "dqn", "ic"): 0.0020,
-    ("fast", "dqn", "gsp"): 0.0025,
-    ("fast", "ddpg", "ic"): 0.0070,
-    ("fast", "ddpg", "gsp"): 0.0080,
+    ("strong", "dqn", "ic"): 0.00076,
+    ("strong", "dqn", "gsp"): 0.0011,
+    ("strong", "ddpg", "ic"): 0.0053,
+    ("strong", "ddpg", "gsp"): 0.0062,
+    ("fast", "dqn", "ic"): 0.0015,
+    ("fast", "dqn", "gsp"): 0.0019,
+    ("fast", "ddpg", "ic"): 0.0053,
+    ("fast", "ddpg", "gsp"): 0.0060,
     ("paper", "dqn", "ic"): 0.00023,
     ("paper", "dqn", "gsp"): 0.0033,
     ("paper", "ddpg", "ic"): 0.0027,
     ("paper", "ddpg", "gsp"): 0.0051,
 }
-# Of those seconds, the share that a strong or fast cell's scorings take (selection and test
-# layouts, every few chunks: 135 of table1-dqn-ic-4-n4's 461, 146 of table1-dqn-gsp-4-n4's
-# 630); the paper preset's figures are training alone.
-SCORING_SHARE = {"strong": 0.25, "fast": 0.25, "paper": 0.0}
+# Seconds to play one greedy episode of a scoring (selection, test or 1000 layouts), by algorithm
+# family and robots, measured alone on the grid's cells as (cell wall time - its chunks' `chunk_s`)
+# / the episodes its scorings played (scored_episodes, with the scripted controller's). A scoring
+# plays each layout until it ends, so a policy that fails often costs more; with 8 robots every tick
+# casts twice the rays against twice the robots. DQN family, 4 robots: the earlier runs of
+# table1-dqn-ic-4-n4 and table1-dqn-gsp-4-n4 (135 and 146 s for 5 x 3000 episodes, the final scores
+# left out; the cells' records now are of later runs). DDPG family, 4 robots: table1-td3-ic-2-n4
+# retrained on 2026-12-22 (314 s for 20 200); 8 robots: the six Table II TD3 cells retrained the
+# same day (727 to 886 s, 56 to 59% of each cell).
+SECONDS_PER_SCORED_EPISODE = {("dqn", 4): 0.0093, ("ddpg", 4): 0.0155, ("ddpg", 8): 0.039}
+# What each scoring plays (jaxswarm.config.TrainConfig.select_layouts, the CLI's --eval-episodes
+# and --eval-large) and the chunk between scorings (TrainConfig.chunk_ticks).
+SELECT_LAYOUTS, TEST_LAYOUTS, LARGE_LAYOUTS, CHUNK_TICKS = 200, 100, 1000, 2000
 # Table II's cells (8 robots, failures) and their control (8 robots, none) train this many
 # times their algorithm's grid ticks.
 TABLE2_BUDGET = 1
@@ -280,12 +289,30 @@ def select(cells, patterns):
     return chosen
 
 
+def scored_episodes(c, ticks=None):
+    """Greedy episodes a seed of cell c plays in its scorings: the test layouts every few chunks
+    (for the curves), the strong preset's selection layouts, and the final test, 1000-layout
+    and (when it selects) last-iterate scores."""
+    cell = cell_ticks(c, ticks)
+    chunks = max(1, cell // CHUNK_TICKS)
+
+    def times(every):  # every `every` chunks, and after the last
+        return chunks // every + (chunks % every != 0)
+
+    played = times(scoring_every(EVAL_EVERY_CHUNKS, c["algo"], cell)) * TEST_LAYOUTS
+    played += TEST_LAYOUTS + LARGE_LAYOUTS
+    if c["preset"] == "strong":
+        every = scoring_every(SELECT_EVERY_CHUNKS[c["algo"]], c["algo"], cell)
+        played += times(every) * SELECT_LAYOUTS + TEST_LAYOUTS
+    return played
+
+
 def estimate_seconds(c, ticks=None, seeds=None):
-    """Wall seconds of training cell c on the 2-core machine (seeds one after another)."""
+    """Wall seconds of training cell c on the 2-core machine (seeds one after another): the
+    training loop, its scorings, the scripted controller's scores beside them, and compiling."""
     family = "dqn" if c["algo"] in ("dqn", "ddqn") else "ddpg"
     per_tick = SECONDS_PER_TICK[(c["preset"], family, "gsp" if c["method"] == "gsp" else "ic")]
-    cell = cell_ticks(c, ticks)
-    share = SCORING_SHARE[c["preset"]]
-    # A run k times its algorithm's GRID_TICKS is scored as often as one of GRID_TICKS.
-    scored = share / scoring_every(1, c["algo"], cell)
-    return per_tick * cell * cell_seeds(c, seeds) * (1.0 - share + scored) + 60.0  # + compile
+    seeds = cell_seeds(c, seeds)
+    episodes = scored_episodes(c, ticks) * seeds + TEST_LAYOUTS + LARGE_LAYOUTS
+    scoring = episodes * SECONDS_PER_SCORED_EPISODE[(family, c["robots"])]
+    return per_tick * cell_ticks(c, ticks) * seeds + scoring + 60.0

@@ -193,8 +193,30 @@ def test_a_long_cell_is_scored_as_often_as_a_grid_length_one():
     }
     assert settings(by_name["paper_budget-dqn-ic-2-n4"]) == {"eval_every": "48"}
     # The estimate charges the longer run's extra ticks for training, not for more scorings.
+    assert cells.scored_episodes(gate) == cells.scored_episodes(cylinders)
+    extra = cells.SECONDS_PER_TICK[("strong", "dqn", "ic")] * cylinders["ticks"] * 5
     short, long = cells.estimate_seconds(cylinders), cells.estimate_seconds(gate)
-    assert short < long < 2 * short - 60.0 - 0.5 * cells.SCORING_SHARE["strong"] * (short - 60.0)
+    assert long - short == pytest.approx(extra)
+
+
+def test_the_estimate_counts_the_episodes_each_scoring_plays():
+    from jaxswarm.config import TrainConfig, strong_config
+
+    assert cells.CHUNK_TICKS == TrainConfig().chunk_ticks
+    assert cells.SELECT_LAYOUTS == strong_config().select_layouts
+    by_name = {c["name"]: c for c in cells.grid()}
+    # TD3, 20k ticks: 10 chunks, selected after each, tested after the 3rd, 6th, 9th and 10th;
+    # then the test, 1000-layout and last-iterate scores.
+    td3 = by_name["table1-td3-ic-2-n4"]
+    assert cells.scored_episodes(td3) == 10 * 200 + 4 * 100 + 100 + 1000 + 100
+    # DQN, 60k ticks: 30 chunks, selected and tested every 3rd.
+    assert cells.scored_episodes(by_name["table1-dqn-ic-2-n4"]) == 10 * 200 + 10 * 100 + 1200
+    # The paper preset selects nothing: 500 chunks tested every 48th and after the last.
+    assert cells.scored_episodes(by_name["paper_budget-dqn-ic-2-n4"]) == 11 * 100 + 1100
+    # Eight robots play the same episodes at a higher price per episode.
+    table2 = by_name["table2-td3-ic-2-n8-fail"]
+    assert cells.scored_episodes(table2) == cells.scored_episodes(td3)
+    assert cells.estimate_seconds(table2) > cells.estimate_seconds(td3)
 
 
 def test_the_whole_grid_fits_its_budget():
