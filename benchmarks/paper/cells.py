@@ -87,11 +87,11 @@ PAPER_BUDGET_TICKS = 1_000_000
 # on 2026-12-21 and 22 (3825 s in all, less their scorings at SECONDS_PER_SCORED_EPISODE; GSP 1.45
 # times IC, as the estimate had it); its DDPG family from the chunks' own times (`chunk_s`) of the
 # TD3 cells retrained alone on 2026-12-22 (benchmarks/results/paper_metrics/: IC 507 to 532 s for
-# 5 x 20k ticks, GK and GSP 582 to 644), which do not depend on the robots; the fast preset's as the
-# strong preset's were fitted before, less a quarter for scoring; the paper preset's from
-# benchmarks.train_throughput on a quiet machine (2026-12-18, one environment, one seed unvmapped as
-# the CLI runs it: DQN-IC 4,269 ticks/s, TD3-IC 376, TD3-GSP 197), except its DQN family's GSP,
-# measured on the two paper-budget GSP cells that trained with nothing beside them
+# 5 x 20k ticks, GK and GSP 582 to 644), which do not depend on the robots; the fast preset's as
+# fitted before with its scorings in, less the quarter they were reckoned at; the paper preset's
+# from benchmarks.train_throughput on a quiet machine (2026-12-18, one environment, one seed
+# unvmapped as the CLI runs it: DQN-IC 4,269 ticks/s, TD3-IC 376, TD3-GSP 197), except its DQN
+# family's GSP, measured on the two paper-budget GSP cells that trained with nothing beside them
 # (paper_budget-dqn-gsp-2-n4 and paper_budget-ddqn-gsp-2-n4: 3386 and 3269 s for 1 000 000 ticks,
 # their few scorings included; the benchmark's 420 ticks/s gave 41 min a cell). The benchmark's
 # rates are the cores' fast phase; in their slow one the same programs run about 1.45 times slower
