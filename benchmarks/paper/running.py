@@ -149,19 +149,22 @@ def run_cell(c, root=ROOT, runner=None, ticks=None, seeds=None):
 def from_scratch_command(record):
     """The from-scratch command of a cell record (older records may hold a --resume one)."""
     c = {k: record[k] for k in ("name", "part", "algo", "method", "obstacles", "robots")}
+    # Where the preset has changed the learner since, today's preset alone would not train
+    # what the record holds: the command sets those fields back, as a cell's extra fields.
+    undone = {
+        f"{record['algo']}.{field}": _set_text(was)
+        for field, (was, _) in learner_changes(record).items()
+    }
     # Cells recorded before they named their preset were the fast preset's (then the default).
     c.update(
-        failures=record["failures"], extra=record["extra"], preset=record.get("preset", "fast")
+        failures=record["failures"],
+        extra={**record["extra"], **undone},
+        preset=record.get("preset", "fast"),
     )
     config = record["config"]
     ticks = config["config"].get("total_ticks", "?")
     out = os.path.join(ROOT, record["name"])
-    argv = cell_argv(c, ticks, config["seeds"], out)
-    # Where the preset has changed the learner since, today's preset alone would not train
-    # what the record holds: the command sets the fields back to what the cell trained with.
-    for field, (was, _) in learner_changes(record).items():
-        argv += ["--set", f"{record['algo']}.{field}={_set_text(was)}"]
-    return "python -m jaxswarm.run " + " ".join(argv)
+    return "python -m jaxswarm.run " + " ".join(cell_argv(c, ticks, config["seeds"], out))
 
 
 def _set_text(value):
