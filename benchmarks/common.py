@@ -8,6 +8,8 @@ import sys
 
 import jax
 
+from jaxswarm.devices import host_cpu
+
 
 def environment_record() -> dict:
     import flax
@@ -19,6 +21,7 @@ def environment_record() -> dict:
         "num_devices": jax.device_count(),
         "cpu_count": os.cpu_count(),
         "machine": platform.machine(),
+        **host_cpu(),
         "python": platform.python_version(),
         "jax": jax.__version__,
         "flax": flax.__version__,

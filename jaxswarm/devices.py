@@ -14,11 +14,46 @@ observations, team views) split along their leading axis with a `NamedSharding`,
 (learner, replay, keys) replicated, and XLA partitions the jitted chunk accordingly.
 """
 
+import platform
+
 import jax
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec, SingleDeviceSharding
 
 ENV_AXIS = "envs"
+
+# The vector instruction sets that XLA's CPU code generation chooses among: the same program
+# compiled for AVX-512 and for AVX2 groups its floating-point sums differently, so a seed that
+# trains bit for bit again on one CPU trains to another policy on the other.
+VECTOR_FLAGS = ("avx512f", "avx512bw", "avx512vl", "avx512_bf16", "avx2", "fma", "avx")
+
+
+def host_cpu(cpuinfo: str = "/proc/cpuinfo") -> dict:
+    """The host CPU as results record it: model, family and model numbers, vector flags.
+
+    A run repeats bit for bit only on a CPU with the same vector instructions (see
+    VECTOR_FLAGS), so every eval.json and benchmark record says which one it ran on. Where
+    /proc/cpuinfo is missing (not Linux) only `platform.processor()` is given.
+    """
+    try:
+        with open(cpuinfo) as f:
+            text = f.read()
+    except OSError:
+        text = ""
+    if not text:
+        model = platform.processor() or platform.machine()
+        return {"cpu_model": model, "cpu_family_model": None, "cpu_flags": []}
+    first = text.split("\n\n")[0]  # every core repeats the same block
+    fields = {}
+    for line in first.splitlines():
+        name, _, value = line.partition(":")
+        fields.setdefault(name.strip(), value.strip())
+    flags = set(fields.get("flags", "").split())
+    return {
+        "cpu_model": fields.get("model name", platform.processor() or platform.machine()),
+        "cpu_family_model": f"{fields.get('cpu family', '?')}/{fields.get('model', '?')}",
+        "cpu_flags": [flag for flag in VECTOR_FLAGS if flag in flags],
+    }
 
 
 def seed_devices(num_seeds: int, devices=None) -> list:

@@ -656,6 +656,7 @@ def run_training(args, out):
         "obstacles": config.obstacles,
         "ticks": done,
         "num_devices": devices.devices_used(carries),
+        **devices.host_cpu(),
         **large,
         **chosen,
     }

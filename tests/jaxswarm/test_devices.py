@@ -22,6 +22,9 @@ def test_seeds_on_two_devices_equal_seeds_on_one(tiny_run_alone, tmp_path):
     assert one["num_devices"] == 1 and two["num_devices"] == 2
     assert two["per_seed"] == one["per_seed"]
     assert two_rows == one_rows  # every chunk's summed losses, to the last bit
+    # the CPU it ran on: bit-for-bit repeats hold only for the same vector instructions
+    cpu = devices.host_cpu()
+    assert {k: one[k] for k in cpu} == cpu
 
 
 def test_a_seeds_environments_split_over_two_devices_learn_exactly_as_on_one(
@@ -59,3 +62,17 @@ def test_seeds_go_round_robin_over_the_devices():
     assert devices.seed_devices(2, [cpu]) == [cpu, cpu]
     placed = devices.place([{"x": jax.numpy.zeros(2)}, {"x": jax.numpy.ones(2)}], [cpu, cpu])
     assert placed[0]["x"].devices() == {cpu} and devices.devices_used(placed) == 1
+
+
+def test_the_host_cpu_is_read_from_the_first_core_and_its_vector_flags(tmp_path):
+    block = "processor\t: {}\nmodel name\t: AMD EPYC 9R14\ncpu family\t: 25\nmodel\t\t: 17\n"
+    flags = "flags\t\t: fpu sse2 avx avx2 fma avx512f avx512bw avx512vl avx512_bf16 sha_ni\n"
+    cpuinfo = tmp_path / "cpuinfo"
+    cpuinfo.write_text("\n".join(block.format(i) + flags for i in range(2)))
+    assert devices.host_cpu(str(cpuinfo)) == {
+        "cpu_model": "AMD EPYC 9R14",
+        "cpu_family_model": "25/17",
+        "cpu_flags": ["avx512f", "avx512bw", "avx512vl", "avx512_bf16", "avx2", "fma", "avx"],
+    }
+    missing = devices.host_cpu(str(tmp_path / "absent"))
+    assert missing["cpu_family_model"] is None and missing["cpu_flags"] == []
