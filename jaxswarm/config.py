@@ -212,7 +212,7 @@ def strong_config(**fields) -> TrainConfig:
     machine's minutes (docs/FIDELITY.md lists every field that departs from the paper).
 
     Over the fast preset: 3-step returns, LayerNorm in the Q network and the critics (and a
-    DQN learning rate of 1e-3 instead of 3e-4), 60k
+    DQN and DDQN learning rate of 1e-3 instead of 3e-4), 60k
     ticks, so that the gate's curriculum reaches its final opening with half the run left,
     constant learning rates for TD3 (it is still learning when its shorter grid budget ends),
     a hinge on TD3's pre-tanh actions past 3 (an actor pinned at the wheel bound hears almost
@@ -229,8 +229,9 @@ def strong_config(**fields) -> TrainConfig:
         select_layouts=200,
         **{
             "dqn.layer_norm": True,
-            "dqn.lr": 1e-3,  # DDQN keeps the fast preset's 3e-4: not measured at 1e-3
+            "dqn.lr": 1e-3,
             "ddqn.layer_norm": True,
+            "ddqn.lr": 1e-3,
             "ddpg.critic_layer_norm": True,
             "td3.critic_layer_norm": True,
             "td3.lr_anneal": False,

@@ -22,17 +22,18 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec, SingleDeviceShardin
 
 ENV_AXIS = "envs"
 
-# The vector instruction sets that XLA's CPU code generation chooses among: the same program
-# compiled for AVX-512 and for AVX2 groups its floating-point sums differently, so a seed that
-# trains bit for bit again on one CPU trains to another policy on the other.
+# The vector instruction sets that XLA's CPU code generation chooses among. A program compiled
+# for other vector widths may group its floating-point sums differently, so a seed that trains
+# bit for bit again on one kind of CPU can train to another policy on another kind.
 VECTOR_FLAGS = ("avx512f", "avx512bw", "avx512vl", "avx512_bf16", "avx2", "fma", "avx")
 
 
 def host_cpu(cpuinfo: str = "/proc/cpuinfo") -> dict:
     """The host CPU as results record it: model, family and model numbers, vector flags.
 
-    A run repeats bit for bit only on a CPU with the same vector instructions (see
-    VECTOR_FLAGS), so every eval.json and benchmark record says which one it ran on. Where
+    A run repeats bit for bit on the same kind of CPU, and on another kind (other vector
+    instructions, see VECTOR_FLAGS) it may not, so every eval.json and benchmark record says
+    which one it ran on. Where
     /proc/cpuinfo is missing (not Linux) only `platform.processor()` is given.
     """
     try:
