@@ -62,6 +62,16 @@ DQN_SLOW_LR_WHY = (
     '"Learning levers"), so the strong preset now gives DQN 1e-3 and the grid reruns them'
 )
 
+# The strong preset's DDQN cells from before it gave DDQN DQN's learning rate of 1e-3
+# (2026-12-22); the grid moves each here as it retrains it.
+DDQN_SLOW_LR = os.path.join("benchmarks", "results", "paper_strong_ddqn_lr3e4")
+DDQN_SLOW_LR_WHY = (
+    "trained with the strong preset while it gave DDQN a learning rate of 3e-4; 1e-3 lifted "
+    "every seed of DDQN-IC on 4 cylinders and two of three on the gate on the validation layouts "
+    '(benchmarks/README.md, "Learning levers"), so the strong preset now gives DDQN 1e-3, as '
+    "DQN, and the grid reruns them"
+)
+
 # The strong preset's TD3 cells from before it added the actor hinge (2026-12-22); the grid
 # moves each here as it retrains it.
 TD3_NO_HINGE = os.path.join("benchmarks", "results", "paper_strong_td3_no_hinge")
@@ -100,6 +110,7 @@ STRONG_HISTORY = (
         "TD3 without the hinge",
         TD3_NO_HINGE_WHY,
     ),
+    Stage(DDQN_SLOW_LR, "strong, DDQN at 3e-4 (5 seeds)", "DDQN at 3e-4", DDQN_SLOW_LR_WHY),
 )
 
 # Cells run at a budget the grid no longer uses, kept as the reason it changed (Table II's).
