@@ -33,8 +33,8 @@ def host_cpu(cpuinfo: str = "/proc/cpuinfo") -> dict:
 
     A run repeats bit for bit on the same kind of CPU, and on another kind (other vector
     instructions, see VECTOR_FLAGS) it may not, so every eval.json and benchmark record says
-    which one it ran on. Where
-    /proc/cpuinfo is missing (not Linux) only `platform.processor()` is given.
+    which one it ran on. Without /proc/cpuinfo (not Linux) the model is `platform.processor()`,
+    with no family, model or flags.
     """
     try:
         with open(cpuinfo) as f:
