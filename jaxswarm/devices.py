@@ -41,9 +41,9 @@ def host_cpu(cpuinfo: str = "/proc/cpuinfo") -> dict:
             text = f.read()
     except OSError:
         text = ""
+    fallback = platform.processor() or platform.machine()
     if not text:
-        model = platform.processor() or platform.machine()
-        return {"cpu_model": model, "cpu_family_model": None, "cpu_flags": []}
+        return {"cpu_model": fallback, "cpu_family_model": None, "cpu_flags": []}
     first = text.split("\n\n")[0]  # every core repeats the same block
     fields = {}
     for line in first.splitlines():
@@ -51,7 +51,7 @@ def host_cpu(cpuinfo: str = "/proc/cpuinfo") -> dict:
         fields.setdefault(name.strip(), value.strip())
     flags = set(fields.get("flags", "").split())
     return {
-        "cpu_model": fields.get("model name", platform.processor() or platform.machine()),
+        "cpu_model": fields.get("model name", fallback),
         "cpu_family_model": f"{fields.get('cpu family', '?')}/{fields.get('model', '?')}",
         "cpu_flags": [flag for flag in VECTOR_FLAGS if flag in flags],
     }

@@ -22,7 +22,7 @@ def test_seeds_on_two_devices_equal_seeds_on_one(tiny_run_alone, tmp_path):
     assert one["num_devices"] == 1 and two["num_devices"] == 2
     assert two["per_seed"] == one["per_seed"]
     assert two_rows == one_rows  # every chunk's summed losses, to the last bit
-    # the CPU it ran on: bit-for-bit repeats hold only for the same vector instructions
+    # the CPU it ran on: a run may not repeat bit for bit on another kind
     cpu = devices.host_cpu()
     assert {k: one[k] for k in cpu} == cpu
 
