@@ -17,7 +17,13 @@ from .base import (
     global_norm,
 )
 from .exploration import epsilon_greedy, held_epsilon_greedy, hold_reset, linear_epsilon
-from .losses import LOSS_KINDS, double_q_learning_td_error, q_learning_td_error, td_loss
+from .losses import (
+    LOSS_KINDS,
+    double_q_learning_td_error,
+    munchausen_q_learning_td_error,
+    q_learning_td_error,
+    td_loss,
+)
 from .networks import DQN_HIDDEN, QNetwork
 from .replay import Transition
 
@@ -48,6 +54,11 @@ class DQNConfig:
             a number > 1 holds each random action for n ticks, P(n) ~ n**-hold_exponent up to
             `max_hold` (``exploration.held_epsilon_greedy``; not in the paper).
         max_hold: the longest hold, ticks.
+        munchausen_alpha: None bootstraps with the max (or Double DQN's choice); a weight in
+            (0, 1] gives Munchausen DQN (``losses.munchausen_q_learning_td_error``; not in the
+            paper), whose softmax policy replaces both, so it needs ``double`` False.
+        munchausen_tau: Munchausen DQN's softmax temperature, in reward units.
+        munchausen_floor: Munchausen DQN's lower clip of ``tau * log pi`` (< 0).
     """
 
     gamma: float = 0.99997
@@ -67,6 +78,9 @@ class DQNConfig:
     layer_norm: bool = False
     hold_exponent: float | None = None
     max_hold: int = 100
+    munchausen_alpha: float | None = None
+    munchausen_tau: float = 0.03
+    munchausen_floor: float = -1.0
 
     def __post_init__(self):
         check_range("gamma", self.gamma, 0.0, 1.0, low_open=True)
@@ -91,6 +105,15 @@ class DQNConfig:
         if self.hold_exponent is not None:
             check_range("hold_exponent", self.hold_exponent, 1.0, float("inf"), low_open=True)
         check_range("max_hold", self.max_hold, 1, float("inf"), high_open=True)
+        if self.munchausen_alpha is not None:
+            check_range("munchausen_alpha", self.munchausen_alpha, 0.0, 1.0, low_open=True)
+            if self.double:
+                raise ValueError(
+                    f"munchausen_alpha={self.munchausen_alpha!r} needs double=False: Munchausen"
+                    " DQN bootstraps with its own softmax policy, not Double DQN's choice"
+                )
+        check_range("munchausen_tau", self.munchausen_tau, 0.0, float("inf"), low_open=True)
+        check_range("munchausen_floor", self.munchausen_floor, -float("inf"), 0.0, high_open=True)
         if self.max_grad_norm is not None:
             check_range("max_grad_norm", self.max_grad_norm, 0.0, float("inf"), low_open=True)
 
@@ -169,7 +192,21 @@ def make_dqn(config: DQNConfig, obs_dim: int, num_actions: int = 9) -> Learner:
         q_tm1 = network.apply(params, batch.obs)
         q_t = network.apply(target_params, batch.next_obs)
         discount_t = bootstrap_discount(config.gamma, batch)
-        if config.double:
+        if config.munchausen_alpha is not None:
+            # With n-step returns the bonus is the first action's only: the replay keeps no
+            # policy for the actions inside the n steps.
+            td = munchausen_q_learning_td_error(
+                q_tm1,
+                batch.action,
+                batch.reward,
+                discount_t,
+                q_t,
+                network.apply(target_params, batch.obs),
+                config.munchausen_tau,
+                config.munchausen_alpha,
+                config.munchausen_floor,
+            )
+        elif config.double:
             q_t_selector = network.apply(params, batch.next_obs)
             td = double_q_learning_td_error(
                 q_tm1, batch.action, batch.reward, discount_t, q_t, q_t_selector

@@ -63,6 +63,48 @@ def double_q_learning_td_error(
     return target - _select(q_tm1, a_tm1)
 
 
+def munchausen_q_learning_td_error(
+    q_tm1: jax.Array,
+    a_tm1: jax.Array,
+    r_t: jax.Array,
+    discount_t: jax.Array,
+    q_t: jax.Array,
+    q_tm1_target: jax.Array,
+    tau: float,
+    alpha: float,
+    log_pi_floor: float,
+) -> jax.Array:
+    """Munchausen Q-learning TD error (Vieillard et al., 2020).
+
+    The target network's Q values define a softmax policy ``pi = softmax(q / tau)``. The target
+    adds ``alpha * clip(tau * log pi(a_tm1 | s_tm1), log_pi_floor, 0)`` to the reward, a penalty
+    on actions the current policy deems worse than its greedy one (zero for the greedy action as
+    tau -> 0, so it widens the gap between the best action and the rest), and bootstraps with
+    the soft value ``sum_a pi(a | s_t) (q_t[a] - tau log pi(a | s_t))`` instead of the max.
+
+    Args:
+        q_tm1: (..., num_actions) online Q values at t-1.
+        a_tm1: (...,) int actions taken at t-1.
+        r_t: (...,) rewards.
+        discount_t: (...,) bootstrap discounts.
+        q_t: (..., num_actions) target-network Q values at t.
+        q_tm1_target: (..., num_actions) target-network Q values at t-1.
+        tau: softmax temperature, in reward units.
+        alpha: weight of the log-policy bonus; 0 gives soft Q-learning.
+        log_pi_floor: lower clip of ``tau * log pi`` (< 0): keeps the bonus bounded.
+
+    Returns:
+        (...,) TD errors.
+    """
+    tau_log_pi_tm1 = tau * jax.nn.log_softmax(q_tm1_target / tau, axis=-1)
+    bonus = alpha * jnp.clip(_select(tau_log_pi_tm1, a_tm1), log_pi_floor, 0.0)
+    tau_log_pi_t = tau * jax.nn.log_softmax(q_t / tau, axis=-1)
+    pi_t = jax.nn.softmax(q_t / tau, axis=-1)
+    soft_v_t = jnp.sum(pi_t * (q_t - tau_log_pi_t), axis=-1)
+    target = jax.lax.stop_gradient(r_t + bonus + discount_t * soft_v_t)
+    return target - _select(q_tm1, a_tm1)
+
+
 def td_error(v_tm1: jax.Array, r_t: jax.Array, discount_t: jax.Array, v_t: jax.Array) -> jax.Array:
     """TD(0) error ``r_t + discount_t * v_t - v_tm1`` (e.g. v = Q(s, a) of DDPG's critic).
 

@@ -1,5 +1,6 @@
 """DQN/DDQN: config validation, act, probe environments (rejax-style)."""
 
+import dataclasses
 import functools
 
 import jax
@@ -7,7 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxswarm.learners import DQNConfig, QNetwork, Transition, make_dqn
+from jaxswarm.learners import DQNConfig, QNetwork, Transition, losses, make_dqn
 
 from .fitting import fit
 
@@ -42,11 +43,17 @@ def test_defaults_are_the_papers():
     "field, value",
     [("gamma", 0.0), ("gamma", 1.5), ("lr", -1.0), ("loss", "l3"), ("epsilon_end", 2.0),
      ("target_update_every", 0), ("hidden", (64, 0)), ("hidden", [64]), ("max_grad_norm", 0.0),
-     ("hold_exponent", 1.0), ("max_hold", 0)],
+     ("hold_exponent", 1.0), ("max_hold", 0), ("munchausen_alpha", 1.5),
+     ("munchausen_tau", 0.0), ("munchausen_floor", 0.0)],
 )  # fmt: skip
 def test_config_validation_names_field(field, value):
     with pytest.raises(ValueError, match=field):
         DQNConfig(**{field: value})
+
+
+def test_munchausen_refuses_double_dqn():
+    with pytest.raises(ValueError, match="munchausen_alpha=0.9 needs double=False"):
+        DQNConfig(munchausen_alpha=0.9, double=True)
 
 
 def test_held_exploration_lives_in_the_state_and_ends_with_the_episode():
@@ -169,7 +176,39 @@ def test_double_dqn_evaluates_the_online_argmax_with_the_target_net(double):
     np.testing.assert_allclose(float(metrics["loss"]), losses[double], rtol=1e-5)
 
 
-def test_probe_action_dependent_reward_gives_right_argmax():
+def test_munchausen_dqn_takes_its_policy_from_the_target_net():
+    # Online and target networks that disagree: the log-policy bonus must come from the target
+    # net at s_tm1 (as the soft value from it at s_t); the update's loss tells which it used.
+    config = DQNConfig(hidden=(16,), gamma=0.9, munchausen_alpha=0.9, munchausen_tau=0.5)
+    learner = make_dqn(config, obs_dim=3)
+    state = learner.init(jax.random.key(0), jnp.zeros(3), 1)
+    state = state.replace(target_params=learner.init(jax.random.key(1), jnp.zeros(3), 1).params)
+    keys = jax.random.split(jax.random.key(2), 4)
+    obs, next_obs = (jax.random.normal(k, (64, 3)) for k in keys[:2])
+    action = jax.random.randint(keys[2], (64,), 0, 9)
+    reward = jax.random.normal(keys[3], (64,))
+    batch = _transitions(obs, action, reward, next_obs, False)
+    _, metrics = jax.jit(learner.update)(jax.random.key(3), state, batch)
+
+    net = QNetwork(num_actions=9, hidden=config.hidden)
+    q_target = {"obs": net.apply(state.target_params, obs)}
+    q_target["next"] = net.apply(state.target_params, next_obs)
+    q_online_obs = _q(config, state, obs)
+
+    def loss_with(q_policy_obs):
+        td = losses.munchausen_q_learning_td_error(
+            q_online_obs, action, reward, jnp.full(64, 0.9), q_target["next"], q_policy_obs,
+            tau=0.5, alpha=0.9, log_pi_floor=-1.0,
+        )  # fmt: skip
+        return float(np.mean(np.square(td)))
+
+    right, wrong = loss_with(q_target["obs"]), loss_with(q_online_obs)
+    assert abs(right - wrong) > 1e-2 * right
+    np.testing.assert_allclose(float(metrics["loss"]), right, rtol=1e-5)
+
+
+@pytest.mark.parametrize("munchausen_alpha", [None, 0.9])
+def test_probe_action_dependent_reward_gives_right_argmax(munchausen_alpha):
     # one step; the rewarded action depends on the sign of obs[0]: 2 if positive else 6
     obs = jax.random.normal(jax.random.key(0), (32, 2))
     obs_rep = jnp.repeat(obs, 9, axis=0)  # every action for every obs
@@ -177,7 +216,7 @@ def test_probe_action_dependent_reward_gives_right_argmax():
     best = jnp.where(obs_rep[:, 0] > 0, 2, 6)
     reward = (action == best).astype(jnp.float32)
     batch = _transitions(obs_rep, action, reward, obs_rep, True)
-    learner = make_dqn(SMALL, obs_dim=2)
+    learner = make_dqn(dataclasses.replace(SMALL, munchausen_alpha=munchausen_alpha), obs_dim=2)
     state, _ = fit(learner, batch, 500)
     test_obs = jnp.array([[1.0, 0.3], [2.0, -1.0], [-1.0, 0.5], [-0.7, -0.2]])
     np.testing.assert_array_equal(learner.policy(state, test_obs), [2, 2, 6, 6])

@@ -44,6 +44,32 @@ def test_double_q_learning_td_error_by_hand():
     np.testing.assert_allclose(td, [-2.0, 0.0])
 
 
+def test_munchausen_td_error_by_hand():
+    # tau 1, alpha 0.5. The target net's q at s_tm1 and at s_t are both [ln 3, 0]: pi = [3/4, 1/4].
+    # Soft value at s_t: tau * logsumexp(q / tau) = ln 4 (the softmax-weighted q - tau log pi).
+    # Row 0 took action 1: tau log pi = ln(1/4) = -1.386, clipped to the floor -1 -> bonus -0.5;
+    #   target = 1 - 0.5 + 0.5 ln 4 = 0.5 + ln 2.
+    # Row 1 took action 0: bonus 0.5 ln(3/4); target = 1 + 0.5 ln(3/4) + 0.5 ln 4 = 1 + 0.5 ln 3.
+    q = jnp.array([[np.log(3.0), 0.0], [np.log(3.0), 0.0]])
+    td = losses.munchausen_q_learning_td_error(
+        jnp.zeros((2, 2)), jnp.array([1, 0]), jnp.ones(2), jnp.full(2, 0.5), q, q,
+        tau=1.0, alpha=0.5, log_pi_floor=-1.0,
+    )  # fmt: skip
+    np.testing.assert_allclose(td, [0.5 + np.log(2.0), 1.0 + 0.5 * np.log(3.0)], rtol=1e-6)
+
+
+def test_munchausen_without_its_bonus_and_temperature_is_q_learning():
+    # alpha 0 drops the bonus; as tau -> 0 the softmax policy is the greedy one, the soft value
+    # the max
+    q_tm1_target = jnp.array([[0.0, 5.0, 1.0], [1.0, 0.0, 0.0]])
+    td = losses.munchausen_q_learning_td_error(
+        Q_TM1, A_TM1, R_T, DISCOUNT_T, Q_T, q_tm1_target, tau=1e-4, alpha=0.0, log_pi_floor=-1.0
+    )
+    np.testing.assert_allclose(
+        td, q_learning_td_error(Q_TM1, A_TM1, R_T, DISCOUNT_T, Q_T), atol=1e-3
+    )
+
+
 def test_td_error_by_hand():
     # 2 + 0.9 * 10 - 5 = 6 ; 1 + 0 * 3 - 1 = 0
     td = td_error(jnp.array([5.0, 1.0]), jnp.array([2.0, 1.0]), jnp.array([0.9, 0.0]), 10.0)
