@@ -144,12 +144,10 @@ def test_truncation_bootstraps_but_termination_does_not(terminated, expected):
     np.testing.assert_allclose(_q(SMALL, state, s0[None])[0], expected, atol=0.05)
 
 
-@pytest.mark.parametrize("double", [False, True])
-def test_double_dqn_evaluates_the_online_argmax_with_the_target_net(double):
-    # Online and target networks that disagree: the online argmax at s' is often not the
-    # target's, so the DQN target (max of the target net) and the DDQN target (the target net
-    # at the online argmax) differ, and the update's loss tells which one it used.
-    config = DQNConfig(hidden=(16,), gamma=0.9, double=double)
+def _update_with_disagreeing_nets(config: DQNConfig):
+    """One update from a state whose target net is another init than its online net, on 64
+    random transitions (obs dim 3, none terminal): (state before, (obs, action, reward,
+    next_obs), metrics)."""
     learner = make_dqn(config, obs_dim=3)
     state = learner.init(jax.random.key(0), jnp.zeros(3), 1)
     state = state.replace(target_params=learner.init(jax.random.key(1), jnp.zeros(3), 1).params)
@@ -159,6 +157,16 @@ def test_double_dqn_evaluates_the_online_argmax_with_the_target_net(double):
     reward = jax.random.normal(keys[3], (64,))
     batch = _transitions(obs, action, reward, next_obs, False)
     _, metrics = jax.jit(learner.update)(jax.random.key(3), state, batch)
+    return state, (obs, action, reward, next_obs), metrics
+
+
+@pytest.mark.parametrize("double", [False, True])
+def test_double_dqn_evaluates_the_online_argmax_with_the_target_net(double):
+    # Online and target networks that disagree: the online argmax at s' is often not the
+    # target's, so the DQN target (max of the target net) and the DDQN target (the target net
+    # at the online argmax) differ, and the update's loss tells which one it used.
+    config = DQNConfig(hidden=(16,), gamma=0.9, double=double)
+    state, (obs, action, reward, next_obs), metrics = _update_with_disagreeing_nets(config)
 
     q_next_online = _q(config, state, next_obs)
     q_next_target = QNetwork(num_actions=9, hidden=config.hidden).apply(
@@ -180,15 +188,7 @@ def test_munchausen_dqn_takes_its_policy_from_the_target_net():
     # Online and target networks that disagree: the log-policy bonus must come from the target
     # net at s_tm1 (as the soft value from it at s_t); the update's loss tells which it used.
     config = DQNConfig(hidden=(16,), gamma=0.9, munchausen_alpha=0.9, munchausen_tau=0.5)
-    learner = make_dqn(config, obs_dim=3)
-    state = learner.init(jax.random.key(0), jnp.zeros(3), 1)
-    state = state.replace(target_params=learner.init(jax.random.key(1), jnp.zeros(3), 1).params)
-    keys = jax.random.split(jax.random.key(2), 4)
-    obs, next_obs = (jax.random.normal(k, (64, 3)) for k in keys[:2])
-    action = jax.random.randint(keys[2], (64,), 0, 9)
-    reward = jax.random.normal(keys[3], (64,))
-    batch = _transitions(obs, action, reward, next_obs, False)
-    _, metrics = jax.jit(learner.update)(jax.random.key(3), state, batch)
+    state, (obs, action, reward, next_obs), metrics = _update_with_disagreeing_nets(config)
 
     net = QNetwork(num_actions=9, hidden=config.hidden)
     q_target = {"obs": net.apply(state.target_params, obs)}
