@@ -98,9 +98,8 @@ def munchausen_q_learning_td_error(
     """
     tau_log_pi_tm1 = tau * jax.nn.log_softmax(q_tm1_target / tau, axis=-1)
     bonus = alpha * jnp.clip(_select(tau_log_pi_tm1, a_tm1), log_pi_floor, 0.0)
-    tau_log_pi_t = tau * jax.nn.log_softmax(q_t / tau, axis=-1)
-    pi_t = jax.nn.softmax(q_t / tau, axis=-1)
-    soft_v_t = jnp.sum(pi_t * (q_t - tau_log_pi_t), axis=-1)
+    # sum_a pi (q - tau log pi) is tau * logsumexp(q / tau): one softmax, not two.
+    soft_v_t = tau * jax.nn.logsumexp(q_t / tau, axis=-1)
     target = jax.lax.stop_gradient(r_t + bonus + discount_t * soft_v_t)
     return target - _select(q_tm1, a_tm1)
 
