@@ -48,7 +48,7 @@ LEVERS = os.path.join("benchmarks", "results", "levers")
 STRONG = ROOT
 # Which generated blocks each file holds, in order.
 README_BLOCKS = {
-    README_MD: ("default-run", "why-dqn", "strong", "grid-cost", "grid-claims", "grid-summary"),
+    README_MD: ("default-run", "why-default", "strong", "grid-cost", "grid-claims", "grid-summary"),
     BENCHMARKS_README_MD: (
         "scripted",
         "three-seeds",
@@ -65,15 +65,11 @@ _BLOCK = re.compile(
     re.S | re.M,
 )
 _OBSTACLE_WORDS = {"0": "no obstacles", "2": "2 cylinders", "4": "4 cylinders", "gate": "the gate"}
-# The default's algorithm, the slower one it was chosen over, and DDPG, all GSP on 2 cylinders.
-DEFAULT_WHY = ("dqn", "td3", "ddpg")
+# The CLI's default algorithm, and the lever runs that chose it on the validation layouts: its
+# grid cell (GSP, 2 cylinders) and the default run before it, with the same seeds.
+DEFAULT_ALGO = "ddqn"
+DEFAULT_VALIDATION = ("strong-ddqn-gsp-2-cell", "strong-dqn-gsp-2-rerun-1223")
 _COUNT_WORDS = {1: "one", 2: "two", 3: "three", 4: "four", 5: "five"}
-# What each ablation takes away, as the README says it.
-_ABLATION_WORDS = {
-    "policy delay 1": "the actor stepping with every critic update",
-    "one critic": "one critic instead of the twin minimum",
-    "no target smoothing": "no noise on the target's action",
-}
 
 
 def _pct(rate):
@@ -141,10 +137,12 @@ def _levers_of(config):
     words = []
     if config.get("n_step", 1) > 1:
         words.append(f"{config['n_step']}-step returns")
-    if config.get("dqn", {}).get("layer_norm"):
+    # DQN and DDQN each have their own fields (config.dqn, config.ddqn); the run's are quoted.
+    q_learning = config.get(config.get("algo"), {}) if config.get("algo") in ("dqn", "ddqn") else {}
+    if q_learning.get("layer_norm"):
         words.append("LayerNorm in the Q network")
-    if config.get("algo") == "dqn" and "lr" in config.get("dqn", {}):
-        mantissa, exponent = f"{config['dqn']['lr']:.0e}".split("e")
+    if "lr" in q_learning:
+        mantissa, exponent = f"{q_learning['lr']:.0e}".split("e")
         words.append(f"a learning rate of {mantissa}e{int(exponent)}")
     if config.get("policy_ema_tau"):
         words.append("a Polyak-averaged greedy policy")
@@ -204,65 +202,46 @@ def _default_run_block(run):
     return _wrap(text)
 
 
-def _largest_late_drop(record):
-    """(seed, earlier rate, final rate, ticks between) of the seed that fell most between its
-    last two evaluations, or None."""
-    curve = record.get("curve") or []
-    if len(curve) < 2:
-        return None
-    before, last = curve[-2], curve[-1]
-    drops = [b - a for a, b in zip(last["per_seed"], before["per_seed"], strict=True)]
-    seed = int(np.argmax(drops))
-    return seed, before["per_seed"][seed], last["per_seed"][seed], last["tick"] - before["tick"]
+def _why_default_block(strong, levers):
+    """Why the CLI's default algorithm: the strong grid's 2-cylinder GSP cells, and the
+    validation layouts' paired comparison that chose it (the test layouts choose nothing)."""
+    cells = {a: strong.get(cell("table1", a, "gsp", "2")["name"]) for a in ALGOS}
+    chosen, against = (levers.get(name) for name in DEFAULT_VALIDATION)
+    if not all(cells.values()) or not (chosen and against):
+        return (
+            f"Why {DEFAULT_ALGO.upper()} by default: the strong grid's 2-cylinder GSP cells or "
+            f"the validation runs {_and(f'`{n}`' for n in DEFAULT_VALIDATION)} are missing."
+        )
 
+    def scores(algo):
+        r = cells[algo]
+        return (
+            f"{algo.upper()}-GSP's {_seeds(r)}% ({100 * r['success_rate_1000']:.1f}% on the "
+            f"{_thousands(r['episodes_1000'])} layouts; {_thousands(_ticks(r))} ticks, "
+            f"{_min_s(r['train_wall_s'])} for the {_count(r)} seeds, `{r['name']}`)"
+        )
 
-def _why_dqn_block(results):
-    dqn, td3, ddpg = (results.get(cell("table1", a, "gsp", "2")["name"]) for a in DEFAULT_WHY)
-    if not (dqn and td3 and ddpg):
-        return "Why DQN by default: the paper grid's 2-cylinder GSP cells have not all been run."
+    mine, theirs = chosen["validation"], against["validation"]
+    paired = [
+        100 * (a - b)
+        for a, b in zip(mine["per_seed"].values(), theirs["per_seed"].values(), strict=True)
+    ]
+    ahead = sum(d > 0 for d in paired)
     text = (
-        f"Why DQN by default: in the earlier paper grid (the fast preset, `{EARLIER}/`), with "
-        f"the same {_thousands(_ticks(dqn))} ticks on "
-        f"2 cylinders, {_count(dqn)} DQN-GSP seeds reached {_seeds(dqn)}% in "
-        f"{_min_s(dqn['train_wall_s'])} (`{dqn['name']}`) and "
-        f"{_count(td3)} TD3-GSP seeds {_seeds(td3)}% in {_min_s(td3['train_wall_s'])} "
-        f"(`{td3['name']}`; `docs/figures/time_to_learn_2.png` plots success against "
-        "wall-clock)"
+        f"Why {DEFAULT_ALGO.upper()} by default: with the strong preset on 2 cylinders, the "
+        f"Table I cells' seeds scored on the test layouts {scores(DEFAULT_ALGO)}, against "
+        + _and(scores(a) for a in ALGOS if a != DEFAULT_ALGO)
+        + ". The choice was made on the validation layouts, never on the test layouts: there "
+        f"the {DEFAULT_ALGO.upper()}-GSP cell's policies scored "
+        f"{100 * mine['success_rate']:.1f}% (`{DEFAULT_VALIDATION[0]}`) against "
+        f"{100 * theirs['success_rate']:.1f}% for the DQN default run of before, rerun with "
+        f"the same seeds on the same machine (`{DEFAULT_VALIDATION[1]}`), a paired difference of "
+        + " / ".join(f"{d:+.1f}" for d in paired)
+        + f" points, {_COUNT_WORDS.get(ahead, str(ahead))} seeds of "
+        f"{_COUNT_WORDS.get(len(paired), str(len(paired)))} ahead (benchmarks/README.md, "
+        '"Learning levers"). The default run is the same program as that cell\'s seed 0 and '
+        "repeats its scores."
     )
-    drop = _largest_late_drop(td3)
-    if drop and drop[1] - drop[2] >= 0.2:
-        seed, before, after, ticks = drop
-        text += (
-            f". TD3's seed {seed} fell from {_pct(before)}% to {_pct(after)}% over the last "
-            f"{_thousands(ticks)} ticks: its greedy policy swings"
-        )
-    text += (
-        f". DDPG, whose actor learns every iteration, reached {_seeds(ddpg)}% in the same "
-        f"budget (`{ddpg['name']}`, {_min_s(ddpg['train_wall_s'])})."
-    )
-    records = ablation_records(results)
-    (_, td3_ic), ablations, (_, ddpg_ic) = records[0], records[1:-1], records[-1]
-    ablations = [(label, r) for label, r in ablations if r]
-    if td3_ic and ddpg_ic and ablations:
-        rates = [r["success_rate"] for _, r in ablations]
-        label, best = max(ablations, key=lambda item: item[1]["success_rate"])
-        verb = "lifted" if min(rates) > td3_ic["success_rate"] else "moved"
-        separable = [lab for lab, r in ablations if relation(r, td3_ic) != "is not separable from"]
-        minutes = [r["train_wall_s"] / 60 for _, r in ablations]
-        text += (
-            f" Taking {'any' if len(ablations) == 3 else 'each'} one of TD3's three additions "
-            f"to DDPG away {verb} TD3-IC on 4 cylinders from {_pct(td3_ic['success_rate'])}% to "
-            f"{_pct(min(rates))}-{_pct(max(rates))}% ({_ABLATION_WORDS.get(label, label)} the "
-            f"most: seeds {_seeds(best)}% against TD3's {_seeds(td3_ic)}% and DDPG's "
-            f"{_seeds(ddpg_ic)}%; the `ablation` cells, "
-            f"{min(minutes):.0f} to {max(minutes):.0f} min a cell); "
-            + (
-                f"with {len(best['per_seed'])} seeds none of the changes is separable from TD3."
-                if not separable
-                else f"separable from TD3: {_and(separable)}."
-            )
-        )
-    text += f" Every cell's file is `{EARLIER}/<cell>.json`."
     return _wrap(text)
 
 
@@ -742,7 +721,7 @@ def readme_blocks(
         README_MD: {
             "default-run": _default_run_block(default_run),
             "strong": _strong_block(strong or {}),
-            "why-dqn": _why_dqn_block(results),
+            "why-default": _why_default_block(strong or {}, levers or {}),
             "grid-cost": _grid_cost_block(results),
             "grid-claims": _grid_claims_block(grid or {}),
             "grid-summary": _grid_summary_block(results),

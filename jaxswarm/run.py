@@ -1,8 +1,8 @@
 """Command line: train (or evaluate the scripted baseline) and write results.
 
-    python -m jaxswarm.run                       # DQN + GSP on 2 cylinders, the strong preset
+    python -m jaxswarm.run                       # DDQN + GSP on 2 cylinders, the strong preset
     python -m jaxswarm.run --preset fast         # the paper grid's shorter preset
-    python -m jaxswarm.run --algo ddqn --method ic --obstacles 4 --seeds 3
+    python -m jaxswarm.run --algo dqn --method ic --obstacles 4 --seeds 3
     python -m jaxswarm.run --preset paper --steps 20000
     python -m jaxswarm.run --set td3.gamma=0.995 --set env.max_wheel_delta=0.5
     python -m jaxswarm.run --algo scripted       # the non-learning baseline only
@@ -69,11 +69,12 @@ CHECKPOINT_EVERY_S = 30.0
 
 def build_parser():
     parser = OneLineParser(prog="python -m jaxswarm.run", description=__doc__.splitlines()[0])
-    # DQN by default: on this task it learns several times faster than TD3 (docs/RESULTS.md).
+    # DDQN by default: on 2 cylinders it led DQN on the validation layouts, seed by seed, and
+    # it learns as fast (README.md, "Why DDQN by default").
     parser.add_argument(
         "--algo",
-        default="dqn",
-        help="dqn (default), ddqn, ddpg, td3, scripted, or brax-ppo / brax-sac (brax's trainers "
+        default="ddqn",
+        help="ddqn (default), dqn, ddpg, td3, scripted, or brax-ppo / brax-sac (brax's trainers "
         "on one centralised policy; see jaxswarm.brax_train)",
     )
     parser.add_argument("--method", default="gsp", help="ic, gk or gsp (not for brax-*)")

@@ -15,6 +15,7 @@ import pytest
 
 from benchmarks import readme_figures
 from benchmarks.paper import beyond, cells, report
+from jaxswarm import run
 
 REPO = Path(__file__).resolve().parents[2]
 # "93, 99 and 87%", "47-71%", "45 against 6%", "76 / 66 / 57%": every number of a percentage.
@@ -54,7 +55,7 @@ def rates_in(value):
 SUMMARY = ("success_rate", "scripted_success_rate")
 BLOCK_FIELDS = {
     "default-run": SUMMARY + ("success_rate_1000", "scripted_success_rate_1000"),
-    "why-dqn": SUMMARY + ("per_seed", "curve"),
+    "why-default": SUMMARY + ("per_seed", "success_rate_1000"),
     "grid-cost": (),
     "grid-summary": SUMMARY,
     "grid-claims": SUMMARY,
@@ -159,6 +160,17 @@ def test_the_default_runs_figures_are_its_eval_json():
         config = json.load(f)["config"]
     chosen = f"the best greedy policy on {config['select_layouts']} selection layouts"
     assert (chosen in " ".join(block.split())) == bool(config["select_every"])
+
+
+def test_the_why_block_and_the_recorded_default_run_are_of_the_clis_default_algorithm():
+    # A change of run.py's default must bring a new rationale and a new recorded run with it.
+    default = run.build_parser().get_default("algo")
+    assert readme_figures.DEFAULT_ALGO == default
+    with open(f"{readme_figures.DEFAULT_RUN}/eval.json") as f:
+        assert json.load(f)["algo"] == default
+    with open(readme_figures.README_MD) as f:
+        block = readme_figures.read_blocks(f.read())["why-default"]
+    assert block.startswith(f"Why {default.upper()} by default:")
 
 
 def test_readme_quotes_no_percentage_outside_its_generated_blocks():
