@@ -82,6 +82,18 @@ TD3_NO_HINGE_WHY = (
     "so the grid reruns them"
 )
 
+# Cells whose settings are today's but whose training minutes were 1.4-2.7 times the estimate,
+# most likely from other work beside them (none was noted); the grid retrains each alone and
+# moves its earlier record here, so that the grid's total measures a quiet machine.
+BUSY_MINUTES = os.path.join("benchmarks", "results", "paper_strong_busy_minutes")
+BUSY_MINUTES_WHY = (
+    "trained with the strong preset's settings of today, but their training minutes were 1.4 to "
+    "2.7 times `python -m benchmarks.paper --list`'s estimate, most likely from other work beside "
+    "them on the machine (none was noted), so the grid retrains them alone for its total of "
+    "training time (the DDPG cells trained on the code of 2026-12-18, the TD3 cell on that of "
+    "2026-12-22)"
+)
+
 
 @dataclasses.dataclass(frozen=True)
 class Stage:
@@ -111,6 +123,12 @@ STRONG_HISTORY = (
         TD3_NO_HINGE_WHY,
     ),
     Stage(DDQN_SLOW_LR, "strong, DDQN at 3e-4 (5 seeds)", "DDQN at 3e-4", DDQN_SLOW_LR_WHY),
+    Stage(
+        BUSY_MINUTES,
+        "strong, timed beside other work (5 seeds)",
+        "Timed beside other work",
+        BUSY_MINUTES_WHY,
+    ),
 )
 
 # Cells run at a budget the grid no longer uses, kept as the reason it changed (Table II's).
