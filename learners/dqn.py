@@ -50,6 +50,8 @@ class DQNConfig:
         lr_anneal: whether the training loop sets ``lr_anneal_steps`` to the run's updates;
             None follows the run's own ``lr_anneal`` (a per-algorithm choice of a preset).
         layer_norm: LayerNorm in the Q network's hidden layers (not in the paper).
+        dueling: a value head and an advantage head in place of the Q network's output layer
+            (``networks.QNetwork``; not in the paper).
         hold_exponent: None explores epsilon-greedy, one random action a tick (the paper);
             a number > 1 holds each random action for n ticks, P(n) ~ n**-hold_exponent up to
             `max_hold` (``exploration.held_epsilon_greedy``; not in the paper).
@@ -76,6 +78,7 @@ class DQNConfig:
     lr_anneal_steps: int | None = None
     lr_anneal: bool | None = None
     layer_norm: bool = False
+    dueling: bool = False
     hold_exponent: float | None = None
     max_hold: int = 100
     munchausen_alpha: float | None = None
@@ -85,6 +88,7 @@ class DQNConfig:
     def __post_init__(self):
         check_range("gamma", self.gamma, 0.0, 1.0, low_open=True)
         check_choice("layer_norm", self.layer_norm, (False, True))
+        check_choice("dueling", self.dueling, (False, True))
         check_range("lr", self.lr, 0.0, float("inf"), low_open=True, high_open=True)
         check_range("buffer_size", self.buffer_size, 1, float("inf"), high_open=True)
         check_range("batch_size", self.batch_size, 1, float("inf"), high_open=True)
@@ -145,7 +149,12 @@ def make_dqn(config: DQNConfig, obs_dim: int, num_actions: int = 9) -> Learner:
     Returns:
         A Learner; actions are int32 (num_actors,).
     """
-    network = QNetwork(num_actions=num_actions, hidden=config.hidden, layer_norm=config.layer_norm)
+    network = QNetwork(
+        num_actions=num_actions,
+        hidden=config.hidden,
+        layer_norm=config.layer_norm,
+        dueling=config.dueling,
+    )
     optimizer = make_optimizer(config.lr, config.max_grad_norm, config.lr_anneal_steps)
     hold_exponent = config.hold_exponent  # None: plain epsilon-greedy
 

@@ -20,6 +20,17 @@ def _uniform(scale: float):
     return init
 
 
+def _hidden_layers(x: jax.Array, hidden: Sequence[int], layer_norm: bool) -> jax.Array:
+    """Dense, LayerNorm if asked, ReLU, for each width; called inside a compact module, whose
+    scope the layers join (Dense_0, LayerNorm_0, ...)."""
+    for width in hidden:
+        x = nn.Dense(width)(x)
+        if layer_norm:
+            x = nn.LayerNorm()(x)
+        x = nn.relu(x)
+    return x
+
+
 class MLP(nn.Module):
     """ReLU multilayer perceptron with a linear output layer.
 
@@ -40,11 +51,7 @@ class MLP(nn.Module):
     @nn.compact
     def __call__(self, x: jax.Array) -> jax.Array:
         """Maps (..., D) to (..., out)."""
-        for width in self.hidden:
-            x = nn.Dense(width)(x)
-            if self.layer_norm:
-                x = nn.LayerNorm()(x)
-            x = nn.relu(x)
+        x = _hidden_layers(x, self.hidden, self.layer_norm)
         if self.out_init_scale is None:
             return nn.Dense(self.out)(x)
         init = _uniform(self.out_init_scale)
@@ -52,15 +59,26 @@ class MLP(nn.Module):
 
 
 class QNetwork(nn.Module):
-    """Discrete-action Q network: obs (..., D) -> Q values (..., num_actions)."""
+    """Discrete-action Q network: obs (..., D) -> Q values (..., num_actions).
+
+    With ``dueling`` (Wang et al. 2016; not in the paper) the last hidden layer feeds two heads,
+    a state value V (..., 1) and advantages A (..., num_actions), and Q = V + A - mean(A): every
+    update moves V, so the value of a state is learnt from whichever action was taken in it.
+    """
 
     num_actions: int
     hidden: Sequence[int] = DQN_HIDDEN
     layer_norm: bool = False
+    dueling: bool = False
 
     @nn.compact
     def __call__(self, obs: jax.Array) -> jax.Array:
-        return MLP(tuple(self.hidden), self.num_actions, layer_norm=self.layer_norm)(obs)
+        if not self.dueling:
+            return MLP(tuple(self.hidden), self.num_actions, layer_norm=self.layer_norm)(obs)
+        features = _hidden_layers(obs, self.hidden, self.layer_norm)
+        value = nn.Dense(1, name="value")(features)
+        advantage = nn.Dense(self.num_actions, name="advantage")(features)
+        return value + advantage - advantage.mean(axis=-1, keepdims=True)
 
 
 class Actor(nn.Module):

@@ -63,3 +63,32 @@ def test_layer_norm_sits_between_each_hidden_layer_and_its_relu():
     params = make_ddpg(config, obs_dim=3).init(jax.random.key(0), jnp.zeros(3), 1).params
     assert "LayerNorm_0" in params["critic"]["params"]["MLP_0"]
     assert "LayerNorm_0" not in params["actor"]["params"]["MLP_0"]
+
+
+def test_dueling_q_is_value_plus_centred_advantage():
+    from jaxswarm.learners import DQNConfig, make_dqn
+
+    obs = jax.random.normal(jax.random.key(0), (5, 3))
+    net = QNetwork(num_actions=9, hidden=(8, 8), dueling=True)
+    params = net.init(jax.random.key(1), obs)
+    heads = params["params"]
+    assert heads["value"]["kernel"].shape == (8, 1)
+    assert heads["advantage"]["kernel"].shape == (8, 9)
+    q = net.apply(params, obs)
+    assert q.shape == (5, 9)
+    # the mean over actions is the value head's output
+    features = jax.nn.relu(obs @ heads["Dense_0"]["kernel"] + heads["Dense_0"]["bias"])
+    features = jax.nn.relu(features @ heads["Dense_1"]["kernel"] + heads["Dense_1"]["bias"])
+    value = features @ heads["value"]["kernel"] + heads["value"]["bias"]
+    np.testing.assert_allclose(q.mean(axis=-1), value[:, 0], rtol=1e-5, atol=1e-6)
+    # advantages are centred: a constant added to them leaves Q alone, one added to V does not
+    shifted = jax.tree_util.tree_map(lambda x: x, params)
+    shifted["params"]["advantage"]["bias"] = heads["advantage"]["bias"] + 5.0
+    np.testing.assert_allclose(net.apply(shifted, obs), q, rtol=1e-5, atol=1e-5)
+    shifted["params"]["value"]["bias"] = heads["value"]["bias"] + 5.0
+    np.testing.assert_allclose(net.apply(shifted, obs), q + 5.0, rtol=1e-5, atol=1e-5)
+    # the config field reaches the network the learner builds, and is off by default
+    built = make_dqn(DQNConfig(hidden=(8,), dueling=True), obs_dim=3)
+    assert "advantage" in built.init(jax.random.key(0), jnp.zeros(3), 1).params["params"]
+    plain = make_dqn(DQNConfig(hidden=(8,)), obs_dim=3)
+    assert "advantage" not in plain.init(jax.random.key(0), jnp.zeros(3), 1).params["params"]
