@@ -83,15 +83,16 @@ TD3_NO_HINGE_WHY = (
 )
 
 # Cells whose settings are today's but whose training minutes were 1.4-2.7 times the estimate,
-# most likely from other work beside them (none was noted); the grid retrains each alone and
-# moves its earlier record here, so that the grid's total measures a quiet machine.
+# from other work beside them; the grid retrains each alone and moves its earlier record here,
+# so that the grid's total measures a quiet machine.
 BUSY_MINUTES = os.path.join("benchmarks", "results", "paper_strong_busy_minutes")
 BUSY_MINUTES_WHY = (
     "trained with the strong preset's settings of today, but their training minutes were 1.4 to "
-    "2.7 times `python -m benchmarks.paper --list`'s estimate, most likely from other work beside "
-    "them on the machine (none was noted), so the grid retrains them alone for its total of "
-    "training time (the DDPG cells trained on the code of 2026-12-18, the TD3 cell on that of "
-    "2026-12-22)"
+    "2.7 times `python -m benchmarks.paper --list`'s estimate, from other work beside them on the "
+    "machine (their `train_wall_note` says what, where one was written: DDPG-IC on 2 cylinders "
+    "and TD3-GK with 8 robots have none, and retrained alone they took 0.92 and 0.91 times the "
+    "estimate), so the grid retrains them alone for its total of training time (the DDPG cells "
+    "trained on the code of 2026-12-18, the TD3 cell on that of 2026-12-22)"
 )
 
 
