@@ -69,8 +69,8 @@ CHECKPOINT_EVERY_S = 30.0
 
 def build_parser():
     parser = OneLineParser(prog="python -m jaxswarm.run", description=__doc__.splitlines()[0])
-    # DDQN by default: on 2 cylinders it led DQN on the validation layouts, seed by seed, and
-    # it learns as fast (README.md, "Why DDQN by default").
+    # DDQN by default: on 2 cylinders it led DQN on the validation layouts, seed by seed, in
+    # about the same minutes (README.md, "Why DDQN by default").
     parser.add_argument(
         "--algo",
         default="ddqn",
