@@ -81,10 +81,14 @@ def _and(items):
     return items[0] if len(items) == 1 else ", ".join(items[:-1]) + " and " + items[-1]
 
 
+def _in_words(count):
+    """'three' for 3; a number past five as digits."""
+    return _COUNT_WORDS.get(count, str(count))
+
+
 def _count(record):
     """'three': how many seeds a record has, in words."""
-    count = len(record["per_seed"])
-    return _COUNT_WORDS.get(count, str(count))
+    return _in_words(len(record["per_seed"]))
 
 
 def _seeds(record):
@@ -237,8 +241,8 @@ def _why_default_block(strong, levers):
         f"{100 * theirs['success_rate']:.1f}% for the DQN default run of before, rerun with "
         f"the same seeds on the same machine (`{DEFAULT_VALIDATION[1]}`), a paired difference of "
         + " / ".join(f"{d:+.1f}" for d in paired)
-        + f" points, {_COUNT_WORDS.get(ahead, str(ahead))} seeds of "
-        f"{_COUNT_WORDS.get(len(paired), str(len(paired)))} ahead (benchmarks/README.md, "
+        + f" points, {_in_words(ahead)} seeds of {_in_words(len(paired))} ahead "
+        "(benchmarks/README.md, "
         '"Learning levers"). The default run is the same program as that cell\'s seed 0 and '
         "repeats its scores."
     )
