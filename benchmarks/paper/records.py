@@ -85,7 +85,7 @@ TD3_NO_HINGE_WHY = (
 # Cells whose settings are today's but whose training minutes were 1.4-2.7 times the estimate,
 # from other work beside them; the grid retrains each alone and moves its earlier record here,
 # so that the grid's total measures a quiet machine.
-BUSY_MINUTES = os.path.join("benchmarks", "results", "paper_strong_busy_minutes")
+BUSY_MINUTES = os.path.join("benchmarks", "results", "paper_busy_minutes")
 BUSY_MINUTES_WHY = (
     "trained with the strong preset's settings of today, but their training minutes were 1.4 to "
     "2.7 times `python -m benchmarks.paper --list`'s estimate, from other work beside them on the "
