@@ -21,17 +21,16 @@ from benchmarks.common import emit, environment_record
 from jaxswarm.envs import PHYSICS, batch, make_transport
 
 
-def make_rollout(env, params, num_envs, num_ticks, stepper="batch", block_size=None):
+def make_rollout(env, params, num_envs, num_ticks, stepper="batch"):
     """A jitted key -> scalar rollout through the public API, with one key per environment.
 
     stepper "batch" is `envs.batch.step` (new episodes drawn only where one ended); "vmap" is
-    `jax.vmap(env.step)`, which draws one for every environment on every tick. block_size is
-    `envs.batch.step`'s (None: its default).
+    `jax.vmap(env.step)`, which draws one for every environment on every tick.
     """
     if stepper == "batch":
 
         def step(keys, state, action):
-            return batch.step(env, keys, state, action, params, block_size=block_size)
+            return batch.step(env, keys, state, action, params)
     else:
         step = jax.vmap(lambda k, s, a: env.step(k, s, a, params))
 
@@ -135,13 +134,6 @@ def main(argv=None):
     parser.add_argument("--profile", action="store_true", help="also time the step's parts")
     parser.add_argument("--physics", default="planar", choices=PHYSICS)
     parser.add_argument(
-        "--block-size",
-        type=int,
-        default=None,
-        help=f"envs.batch.step's block of environments (default {batch.BLOCK_SIZE} on a CPU, "
-        "the whole batch elsewhere)",
-    )
-    parser.add_argument(
         "--skip-vmap", action="store_true", help="leave out the jax.vmap(env.step) rollout"
     )
     args = parser.parse_args(argv)
@@ -150,7 +142,7 @@ def main(argv=None):
     base = environment_record()
     for num_envs in args.batches:
         ticks = args.ticks if num_envs > 1 else max(args.ticks, 2000)
-        fn = make_rollout(env, params, num_envs, ticks, block_size=args.block_size)
+        fn = make_rollout(env, params, num_envs, ticks)
         key = jax.random.key(0)
         compile_s, run_s, (_, endings) = measure(fn, key)
         rate = num_envs * ticks / run_s
@@ -163,7 +155,6 @@ def main(argv=None):
             "sensors": True,
             "physics": args.physics,
             "stepper": "envs.batch.step",
-            "block_size": batch.resolve_block_size(num_envs, args.block_size),
             "env_steps_per_s": rate,
             "robot_steps_per_s": rate * args.robots,
             "compile_s": compile_s,

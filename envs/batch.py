@@ -8,12 +8,6 @@ environments, gathered by index, and scatters them back. When more end on one ti
 all at once at the time limit), it falls back to the dense draw. Either way each environment gets
 the episode that its own key gives, so the results are those of `jax.vmap(env.step)`.
 
-A large batch is stepped in blocks of `block_size` environments, one after another (`lax.map`):
-a tick of 4096 environments keeps (4096, 4, 24) rays and their temporaries in flight, more than
-the CPU's caches hold, and runs slower per environment than a block of 1024
-(benchmarks/README.md, "Environment throughput"). Each environment's result does not depend on
-the blocking; `max_resets` and `max_contacts` then count per block.
-
 Inside another `vmap` (seeds, say) the choice between the ways turns into computing all of
 them: a tick then costs the dense draw plus the sparse one (B / 32 of it). The CLI trains seeds
 one after another, never vmapped, so the training loop resets through `auto_reset` here.
@@ -37,23 +31,6 @@ def resolve_max_resets(num_envs: int, max_resets: int | None) -> int:
     return int(max_resets)
 
 
-# Environments stepped together in one block on a CPU (see the module's docstring); a batch that
-# is not a multiple of it, or no larger, is stepped whole. An accelerator steps every batch whole
-# by default: it wants all the environments at once to fill its cores.
-BLOCK_SIZE = 1024
-
-
-def resolve_block_size(num_envs: int, block_size: int | None) -> int:
-    """The block a batch of `num_envs` is stepped in: `block_size` where it divides the batch,
-    else the whole batch. None is BLOCK_SIZE on a CPU and the whole batch elsewhere."""
-    if block_size is None:
-        block_size = BLOCK_SIZE if jax.default_backend() == "cpu" else num_envs
-    block = int(block_size)
-    if block < 1:
-        raise ValueError(f"block_size={block_size!r} must be an integer of at least 1")
-    return block if block < num_envs and num_envs % block == 0 else num_envs
-
-
 def reset(env, keys, params):
     """(B,) keys -> (obs (B, N, 31), state with a leading B axis)."""
     return jax.vmap(env.reset, in_axes=(0, None))(keys, params)
@@ -67,7 +44,6 @@ def step(
     params,
     max_resets: int | None = None,
     max_contacts: int | None = None,
-    block_size: int | None = None,
 ):
     """`jax.vmap(env.step)` over B environments, drawing new episodes only where one ended.
 
@@ -76,27 +52,14 @@ def step(
       keys: (B,) one key per environment, as `env.step` takes.
       state: the environments' states, leading axis B. action: (B, N, 2) wheel changes.
       params: `EnvParams`, shared by the batch.
-      max_resets: static; ended environments handled sparsely per tick and block (default:
-        the block / 32).
-      max_contacts: static; environments whose contacts are solved sparsely, per block (see
+      max_resets: static; ended environments handled sparsely per tick (default: B / 32).
+      max_contacts: static; environments whose contacts are solved sparsely (see
         `step_no_reset`).
-      block_size: static; environments stepped together (default BLOCK_SIZE on a CPU; see
-        `resolve_block_size`).
 
     Returns:
       what `jax.vmap(env.step)` returns: obs, state, reward, terminated, truncated, info.
     """
-    num_envs = action.shape[0]
-    block = resolve_block_size(num_envs, block_size)
-    max_resets = resolve_max_resets(block, max_resets)
-    if block < num_envs:
-        return _in_blocks(
-            lambda k, s, a: step(env, k, s, a, params, max_resets, max_contacts, block),
-            block,
-            keys,
-            state,
-            action,
-        )
+    max_resets = resolve_max_resets(action.shape[0], max_resets)
     final_obs, next_state, reward, terminated, truncated, info = step_no_reset(
         env, state, action, params, max_contacts
     )
@@ -138,17 +101,6 @@ def step_no_reset(env, state, action, params, max_contacts: int | None = None):
 
     branches = [lambda _: free, sparse, lambda _: move(state, action)]
     return step(jax.lax.switch(_how_many(jnp.sum(near), max_contacts), branches, None))
-
-
-def _in_blocks(fn, block, *batched):
-    """fn over consecutive blocks of `block` environments, one block after another; every leaf
-    of `batched` and of fn's output has the environments on its leading axis."""
-
-    def split(x):
-        return x.reshape((x.shape[0] // block, block) + x.shape[1:])
-
-    out = jax.lax.map(lambda args: fn(*args), jax.tree.map(split, batched))
-    return jax.tree.map(lambda x: x.reshape((x.shape[0] * x.shape[1],) + x.shape[2:]), out)
 
 
 def _how_many(count, sparse_limit):

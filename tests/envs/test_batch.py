@@ -100,36 +100,6 @@ def test_rollout_matches_vmap(env, params, steppers):
     assert 0 < min(e for e in endings if e) <= MAX_RESETS < max(endings)
 
 
-def test_a_batch_stepped_in_blocks_matches_vmap(env, params, steppers):
-    """Blocks of 4 with one sparse reset each: a tick where two environments of one block end
-    takes that block's dense draw while the others stay sparse; 30 ticks reach the states of
-    `vmap(env.step)`."""
-    dense, _ = steppers
-    blocked = jax.jit(
-        lambda k, s, a: batch.step(env, k, s, a, params, max_resets=1, max_contacts=1, block_size=4)
-    )
-    _, state = batch.reset(env, jax.random.split(jax.random.key(5), NUM_ENVS), params)
-    # Environments 0 and 1 end together (block 0, dense); the rest one at a time.
-    clock = jnp.array([3, 3, 0, 1, 2, 4, 5, 6, 7, 8, 9, 10, 11, 0, 5, 9], jnp.int32)
-    state_d = state_b = state.replace(time=clock)
-    for tick in range(30):
-        key_act, key_step = jax.random.split(jax.random.key(200 + tick))
-        action = jax.random.uniform(key_act, (NUM_ENVS, env.num_robots, 2), minval=-1, maxval=1)
-        keys = jax.random.split(key_step, NUM_ENVS)
-        dense_out, blocked_out = dense(keys, state_d, action), blocked(keys, state_b, action)
-        assert_same_step(dense_out, blocked_out)
-        state_d, state_b = dense_out[1], blocked_out[1]
-
-
-def test_block_size_divides_the_batch_or_is_the_batch():
-    assert batch.resolve_block_size(4096, None) == batch.BLOCK_SIZE < 4096
-    assert batch.resolve_block_size(4096, 512) == 512
-    assert batch.resolve_block_size(1000, 512) == 1000  # not a multiple: stepped whole
-    assert batch.resolve_block_size(64, None) == 64
-    with pytest.raises(ValueError, match="block_size=0"):
-        batch.resolve_block_size(64, 0)
-
-
 def test_max_resets_must_be_positive(env, params):
     assert batch.resolve_max_resets(4096, None) == 128
     assert batch.resolve_max_resets(1, None) == 1
