@@ -95,10 +95,18 @@ PAPER_BUDGET_TICKS = 1_000_000
 # (paper_budget-dqn-gsp-2-n4 and paper_budget-ddqn-gsp-2-n4: 3386 and 3269 s for 1 000 000 ticks,
 # their few scorings included; the benchmark's 420 ticks/s gave 41 min a cell). The benchmark's
 # rates are the cores' fast phase; in their slow one the same programs run about 1.45 times slower
-# (benchmarks/README.md, "Training throughput").
+# (benchmarks/README.md, "Training throughput"). DDQN has rows of its own where it was measured
+# apart (its update also evaluates the online network at the next observations): the strong
+# preset's from the chunks' own times of its six Table I cells, each trained alone on 2026-12-22
+# or 23 (benchmarks/results/paper_metrics/: IC 1381 s and GSP 2042 s for 1 200 000 ticks each),
+# about 1.5 times the DQN rows. Part of that may be the machine's day: the DQN cells' own times
+# per tick, reckoned the same way, spread threefold (IC on 4 cylinders, 2026-12-21, the fastest).
+# Elsewhere an algorithm takes its family's row.
 SECONDS_PER_TICK = {
     ("strong", "dqn", "ic"): 0.00076,
     ("strong", "dqn", "gsp"): 0.0011,
+    ("strong", "ddqn", "ic"): 0.00115,
+    ("strong", "ddqn", "gsp"): 0.0017,
     ("strong", "ddpg", "ic"): 0.0053,
     ("strong", "ddpg", "gsp"): 0.0062,
     ("fast", "dqn", "ic"): 0.0015,
@@ -311,7 +319,10 @@ def estimate_seconds(c, ticks=None, seeds=None):
     """Wall seconds of training cell c on the 2-core machine (seeds one after another): the
     training loop, its scorings, the scripted controller's scores beside them, and compiling."""
     family = "dqn" if c["algo"] in ("dqn", "ddqn") else "ddpg"
-    per_tick = SECONDS_PER_TICK[(c["preset"], family, "gsp" if c["method"] == "gsp" else "ic")]
+    method = "gsp" if c["method"] == "gsp" else "ic"
+    per_tick = SECONDS_PER_TICK.get(
+        (c["preset"], c["algo"], method), SECONDS_PER_TICK[(c["preset"], family, method)]
+    )
     seeds = cell_seeds(c, seeds)
     episodes = scored_episodes(c, ticks) * seeds + TEST_LAYOUTS + LARGE_LAYOUTS
     scoring = episodes * SECONDS_PER_SCORED_EPISODE[(family, c["robots"])]

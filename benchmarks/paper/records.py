@@ -82,17 +82,21 @@ TD3_NO_HINGE_WHY = (
     "so the grid reruns them"
 )
 
-# Cells whose settings are today's but whose training minutes were 1.4-2.7 times the estimate,
-# from other work beside them; the grid retrains each alone and moves its earlier record here,
-# so that the grid's total measures a quiet machine.
+# Cells whose settings are today's but whose training minutes were 1.3 to 2.7 times the estimate;
+# the grid retrains each alone and moves its earlier record here, so that the grid's total
+# measures a quiet machine.
 BUSY_MINUTES = os.path.join("benchmarks", "results", "paper_busy_minutes")
 BUSY_MINUTES_WHY = (
-    "trained with the strong preset's settings of today, but their training minutes were 1.4 to "
-    "2.7 times `python -m benchmarks.paper --list`'s estimate, from other work beside them on the "
-    "machine (their `train_wall_note` says what, where one was written: DDPG-IC on 2 cylinders "
-    "and TD3-GK with 8 robots have none, and retrained alone they took 0.92 and 0.91 times the "
-    "estimate), so the grid retrains them alone for its total of training time (the DDPG cells "
-    "trained on the code of 2026-12-18, the TD3 cell on that of 2026-12-22)"
+    "trained with the strong preset's settings of today, but their training minutes were 1.3 to "
+    "2.7 times `python -m benchmarks.paper --list`'s estimate, so the grid retrains them alone "
+    "for its total of training time. Five DDPG and TD3 cells first (their `train_wall_note` says "
+    "what ran beside them, where one was written: DDPG-IC on 2 cylinders and TD3-GK with 8 robots "
+    "have none, and retrained alone they took 0.92 and 0.91 times the estimate; the DDPG cells "
+    "trained on the code of 2026-12-18, the TD3 cell on that of 2026-12-22), then the four DDQN "
+    "cells on 4 cylinders and the gate: those on 4 cylinders, with a note, took 515 and 680 s "
+    "alone against 835 and 910; those on the gate, without one, 1044 and 1401 s against 1057 and "
+    "1414, so for them the estimate was short, not the machine busy (DDQN has had rates of its "
+    "own in the estimate since)"
 )
 
 
