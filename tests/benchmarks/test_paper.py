@@ -237,9 +237,9 @@ def test_the_estimate_counts_the_episodes_each_scoring_plays():
 
 @pytest.mark.xfail(
     strict=True,
-    reason="issue 13, open: with DDQN's own rates (measured 2026-12-23) the grid is estimated at "
-    "12.05 h and measured at 12.2 h; the plan must shrink (the 8-robot cells' selection, say) "
-    "before this passes, and then the marker must go",
+    reason="issue 13, open: with DDQN's own rates (measured 2026-12-23) the grid's estimate is "
+    "over 12 h (docs/RESULTS.md, 'Budget'); the plan must shrink (the 8-robot cells' selection, "
+    "say) before this passes, and then the marker must go",
 )
 def test_the_whole_grid_fits_its_budget():
     hours = sum(cells.estimate_seconds(c) for c in cells.grid()) / 3600
