@@ -76,6 +76,11 @@ def gate_every(ticks, preset_every=50):
 # Chunks between the strong preset's scorings on the selection layouts (`select_every`): ten a
 # run at GRID_TICKS, so DDPG and TD3, with a third of the ticks, are scored every chunk.
 SELECT_EVERY_CHUNKS = {"dqn": 3, "ddqn": 3, "ddpg": 1, "td3": 1}
+# With 8 robots (Table II and its control) a scored episode costs 2.5 times one with 4
+# (SECONDS_PER_SCORED_EPISODE), and scorings were 56 to 59% of those cells' minutes, most of them
+# the selection's; choosing among every other chunk's policy instead of every one brings the grid
+# within its 12 hours, and the 4-robot cells keep their ten candidates a seed.
+SELECT_EVERY_FACTOR = {4: 1, 8: 2}
 # Chunks between the greedy test evaluations of the time-to-learn curves (`eval_every`).
 EVAL_EVERY_CHUNKS = 3
 # The paper's own setting (`--preset paper`, one environment) at the budget its epsilon schedule
@@ -254,6 +259,11 @@ def table2_cell(method, obstacles, failures=True):
     return cell(part, "td3", method, obstacles, 8, failures, budget=TABLE2_BUDGET)
 
 
+def select_every_chunks(c):
+    """Chunks between cell c's scorings on the selection layouts at its algorithm's GRID_TICKS."""
+    return SELECT_EVERY_CHUNKS[c["algo"]] * SELECT_EVERY_FACTOR.get(c["robots"], 1)
+
+
 def scoring_every(chunks, algo, ticks):
     """Chunks between scorings of a run of `ticks`: `chunks` at its algorithm's GRID_TICKS, and
     as many scorings, not more, in a run k times as long (the gate's, the paper budget's), since
@@ -310,7 +320,7 @@ def scored_episodes(c, ticks=None):
     played = times(scoring_every(EVAL_EVERY_CHUNKS, c["algo"], cell)) * TEST_LAYOUTS
     played += TEST_LAYOUTS + LARGE_LAYOUTS
     if c["preset"] == "strong":
-        every = scoring_every(SELECT_EVERY_CHUNKS[c["algo"]], c["algo"], cell)
+        every = scoring_every(select_every_chunks(c), c["algo"], cell)
         played += times(every) * SELECT_LAYOUTS + TEST_LAYOUTS
     return played
 

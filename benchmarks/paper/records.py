@@ -99,6 +99,16 @@ BUSY_MINUTES_WHY = (
     "own in the estimate since)"
 )
 
+# The 8-robot cells (Table II and its control) from before they chose among every other chunk's
+# policy (2026-12-23); the grid moves each here as it retrains it.
+EIGHT_ROBOTS_EVERY_CHUNK = os.path.join("benchmarks", "results", "paper_8_robots_every_chunk")
+EIGHT_ROBOTS_EVERY_CHUNK_WHY = (
+    "trained with today's settings but scored on the selection layouts after every chunk; with "
+    "8 robots those scorings were most of a cell's minutes, and the grid came to 12.2 h against "
+    "its 12, so the 8-robot cells now choose among every other chunk's policy "
+    "(`benchmarks.paper.cells.SELECT_EVERY_FACTOR`) and the grid reruns them"
+)
+
 
 @dataclasses.dataclass(frozen=True)
 class Stage:
@@ -133,6 +143,12 @@ STRONG_HISTORY = (
         "strong, timed beside other work (5 seeds)",
         "Timed beside other work",
         BUSY_MINUTES_WHY,
+    ),
+    Stage(
+        EIGHT_ROBOTS_EVERY_CHUNK,
+        "strong, 8 robots selected every chunk (5 seeds)",
+        "8 robots selected every chunk",
+        EIGHT_ROBOTS_EVERY_CHUNK_WHY,
     ),
 )
 

@@ -8,11 +8,11 @@ import time
 from benchmarks.common import environment_record
 from benchmarks.paper.cells import (
     EVAL_EVERY_CHUNKS,
-    SELECT_EVERY_CHUNKS,
     cell_seeds,
     cell_ticks,
     gate_every,
     scoring_every,
+    select_every_chunks,
 )
 from benchmarks.paper.records import ROOT, cell_path, learner_changes
 from jaxswarm.config import strong_config
@@ -36,8 +36,14 @@ def training_wall_s(rows, last_session_s):
     return finished + last_session_s
 
 
-def cell_argv(c, ticks, seeds, out):
-    """The `jaxswarm.run` arguments that train cell c from scratch."""
+def cell_argv(c, ticks, seeds, out, trained=None):
+    """The `jaxswarm.run` arguments that train cell c from scratch. `trained`, a record's
+    TrainConfig fields, gives the scorings' pace it ran with where the plan's has changed since."""
+
+    def pace(field, planned):
+        return planned if trained is None else trained.get(field, planned)
+
+    eval_every = pace("eval_every", scoring_every(EVAL_EVERY_CHUNKS, c["algo"], ticks))
     argv = [
         "--algo",
         c["algo"],
@@ -56,7 +62,7 @@ def cell_argv(c, ticks, seeds, out):
         "--no-progress",
         # Test success every few chunks, for the time-to-learn curves.
         "--set",
-        f"eval_every={scoring_every(EVAL_EVERY_CHUNKS, c['algo'], ticks)}",
+        f"eval_every={eval_every}",
     ]
     if c["failures"]:
         argv.append("--failures")
@@ -64,10 +70,10 @@ def cell_argv(c, ticks, seeds, out):
         argv += ["--preset", c["preset"]]
     if c.get("preset") == "strong":  # only what differs from the preset goes on the command
         strong = strong_config()
-        select_every = scoring_every(SELECT_EVERY_CHUNKS[c["algo"]], c["algo"], ticks)
+        select_every = pace("select_every", scoring_every(select_every_chunks(c), c["algo"], ticks))
         if select_every != strong.select_every:
             argv += ["--set", f"select_every={select_every}"]
-        every = gate_every(ticks, strong.gate_every)
+        every = pace("gate_every", gate_every(ticks, strong.gate_every))
         if c["obstacles"] == "gate" and every != strong.gate_every:
             argv += ["--set", f"gate_every={every}"]
     for key, value in c["extra"].items():
@@ -164,7 +170,8 @@ def from_scratch_command(record):
     config = record["config"]
     ticks = config["config"].get("total_ticks", "?")
     out = os.path.join(ROOT, record["name"])
-    return "python -m jaxswarm.run " + " ".join(cell_argv(c, ticks, config["seeds"], out))
+    argv = cell_argv(c, ticks, config["seeds"], out, trained=config["config"])
+    return "python -m jaxswarm.run " + " ".join(argv)
 
 
 def _set_text(value):
