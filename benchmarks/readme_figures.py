@@ -13,6 +13,7 @@ import textwrap
 
 import numpy as np
 
+from benchmarks.paper import cells
 from benchmarks.paper.beyond import ctce_lines, load_ctce, load_sim_to_sim, sim_to_sim_lines
 from benchmarks.paper.cells import (
     ALGOS,
@@ -154,6 +155,7 @@ def _levers_of(config):
         words.append(
             f"and as its result the best greedy policy on {config['select_layouts']} selection "
             f"layouts, scored every {config['select_every']} chunks"
+            + (f" from tick {config['select_from']} on" if config.get("select_from") else "")
         )
     return "".join(f", {w}" for w in words)
 
@@ -249,7 +251,46 @@ def _why_default_block(strong, levers):
     return _wrap(text)
 
 
-def _grid_cost_block(results):
+# The grid's kinds of cell by what they cost, for the README's sentence on the grid's minutes.
+GRID_COST_KINDS = (
+    ("a DQN or DDQN cell", lambda r: r["preset"] == "strong" and r["algo"] in ("dqn", "ddqn")),
+    (
+        "a DDPG or TD3 cell with 4 robots",
+        lambda r: r["algo"] in ("ddpg", "td3") and r["robots"] == 4,
+    ),
+    ("an 8-robot cell (Table II and its control)", lambda r: r["robots"] == 8),
+    ("a paper-budget cell", lambda r: r["part"] == "paper_budget"),
+)
+
+
+def _span_min(records):
+    minutes = [r["train_wall_s"] / 60 for r in records]
+    return f"{min(minutes):.0f} to {max(minutes):.0f} min"
+
+
+def _current_grid_cost(grid):
+    """The strong grid's minutes by kind of cell and in all, against its estimate and budget."""
+    every = cells.grid()
+    if not grid or any(c["name"] not in grid for c in every):
+        done = sum(c["name"] in grid for c in every)
+        return f"The grid has run {done} of its {len(every)} cells; its minutes are not all known. "
+    kinds = [
+        f"{label} {_span_min([r for r in grid.values() if chosen(r)])}"
+        for label, chosen in GRID_COST_KINDS
+    ]
+    hours = sum(grid[c["name"]]["train_wall_s"] for c in every) / 3600
+    estimate = sum(cells.estimate_seconds(c) for c in every) / 3600
+    return (
+        f"The grid (the strong preset, 5 seeds a cell) took {hours:.1f} h of training for its "
+        f"{len(every)} cells, against {estimate:.1f} h estimated by `python -m benchmarks.paper "
+        f"--list` and a budget of {cells.GRID_BUDGET_HOURS:.0f} h: "
+        + _and(kinds)
+        + f" (each cell's `train_wall_s` in `{ROOT}/<cell>.json`; docs/RESULTS.md lists them "
+        "with their commands). "
+    )
+
+
+def _grid_cost_block(results, grid=None):
     td3 = [r for r in results.values() if r["algo"] == "td3" and r["robots"] == 4]
     table2 = [r for r in results.values() if r["part"] == "table2"]
     q_learning = [r for r in results.values() if r["algo"] in ("dqn", "ddqn")]
@@ -257,14 +298,12 @@ def _grid_cost_block(results):
     if not (td3 and table2 and q_learning):
         return "The grid's cells have not all been run yet: their times are not known."
 
-    def span(records):
-        minutes = [r["train_wall_s"] / 60 for r in records]
-        return f"{min(minutes):.0f} to {max(minutes):.0f} min"
+    span = _span_min
 
     def per_thousand(records):
         return np.median([1000 * r["train_wall_s"] / _ticks(r) for r in records])
 
-    text = (
+    text = _current_grid_cost(grid or {}) + (
         "In the earlier grid (the fast preset, 36 000 ticks, 3 seeds), "
         f"a TD3 cell with 4 robots took {span(td3)} on the 2-core machine (median "
         f"{np.median([r['train_wall_s'] for r in td3]) / 60:.0f} min), a Table II cell (8 robots, "
@@ -726,7 +765,7 @@ def readme_blocks(
             "default-run": _default_run_block(default_run),
             "strong": _strong_block(strong or {}),
             "why-default": _why_default_block(strong or {}, levers or {}),
-            "grid-cost": _grid_cost_block(results),
+            "grid-cost": _grid_cost_block(results, grid),
             "grid-claims": _grid_claims_block(grid or {}),
             "grid-summary": _grid_summary_block(results),
         },

@@ -47,6 +47,9 @@ class TrainConfig:
         of evaluation.SELECTION (and once at the end); the best-scoring one is kept and is the
         run's result (early stopping on layouts that nothing is reported on). 0: the result is
         the last iterate (the paper).
+      select_from: the tick from which those scorings begin (the last one, at the end, always
+        comes): a policy that scored best early rarely stays best, and with 8 robots a scoring
+        costs as much as a chunk of training. 0: from the first chunk.
       select_layouts: how many selection layouts each scoring plays.
       layout_replay: the probability that a new training episode starts from the key of an
         earlier one that timed out (jaxswarm.layout_replay; 0: every episode draws a fresh
@@ -75,6 +78,7 @@ class TrainConfig:
     n_step: int = 1
     policy_ema_tau: float | None = None
     select_every: int = 0
+    select_from: int = 0
     select_layouts: int = 200
     layout_replay: float = 0.0
     layout_replay_size: int = 256
@@ -102,6 +106,7 @@ class TrainConfig:
         _int_at_least("gate_every", self.gate_every, 1)
         _int_at_least("eval_every", self.eval_every, 0)
         _int_at_least("select_every", self.select_every, 0)
+        _int_at_least("select_from", self.select_from, 0)
         _int_at_least("select_layouts", self.select_layouts, 1)
         _int_at_least("n_step", self.n_step, 1)
         if not 0.0 <= self.layout_replay < 1.0:

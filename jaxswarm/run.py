@@ -404,6 +404,12 @@ def run_brax(args, out):
     )
 
 
+def _selection_due(config, chunks_done: int, done: int) -> bool:
+    """Whether the chunk ending at tick `done` is one the selection layouts score (besides the
+    last, which always is)."""
+    return chunks_done % config.select_every == 0 and done >= config.select_from
+
+
 def _drop_rows_after(metrics_path, tick):
     """Keeps the metrics rows up to `tick`: a run killed after writing a chunk's row but before
     its checkpoint redoes that chunk on resume and must not log it twice."""
@@ -607,7 +613,7 @@ def run_training(args, out):
                 f"the {name} of seed {seeds[index]} became {value} at tick {tick}; training "
                 f"stopped and {kept}"
             )
-        if config.select_every and (chunks_done % config.select_every == 0 or done >= total):
+        if config.select_every and (_selection_due(config, chunks_done, done) or done >= total):
             # Early stopping on the selection layouts: each seed keeps its best policy so far.
             carries, scores = map(list, zip(*[select(c) for c in carries], strict=True))
             record["select_per_seed"] = [float(x) for x in scores]

@@ -47,6 +47,8 @@ METHODS = ("ic", "gk", "gsp")
 # The grid trains the CLI's default preset (issue 12's) with 5 seeds a cell.
 GRID_PRESET = "strong"
 GRID_SEEDS = 5
+# Hours of the 2-core machine the whole grid, paper-budget cells included, may take (issue 13).
+GRID_BUDGET_HOURS = 12.0
 # Training ticks per algorithm: the strong preset's own budget for DQN and DDQN, and a third of
 # it for DDPG and TD3, whose update costs about three DQN ticks, so that the whole grid fits its
 # 12 hours of the 2-core machine (estimate_seconds). At 30 000 ticks TD3-IC and DDPG-IC reached
@@ -78,9 +80,13 @@ def gate_every(ticks, preset_every=50):
 SELECT_EVERY_CHUNKS = {"dqn": 3, "ddqn": 3, "ddpg": 1, "td3": 1}
 # With 8 robots (Table II and its control) a scored episode costs 2.5 times one with 4
 # (SECONDS_PER_SCORED_EPISODE), and scorings were 56 to 59% of those cells' minutes, most of them
-# the selection's; choosing among every other chunk's policy instead of every one brings the grid
-# within its 12 hours, and the 4-robot cells keep their ten candidates a seed.
-SELECT_EVERY_FACTOR = {4: 1, 8: 2}
+# the selection's; those cells score the selection layouts from half their ticks on
+# (`select_from`), which brings the grid within its 12 hours. Scored after every chunk, each of
+# their 45 seeds chose a policy of tick 10 000 or later (benchmarks/results/
+# paper_8_robots_every_chunk/), so where training repeats, the same policies are chosen. Every
+# other chunk instead would have cost as much and did not keep them: control-td3-ic-2-n8's seed 0
+# then chose tick 12 000 (benchmarks/results/paper_8_robots_every_other_chunk/).
+SELECT_FROM_SHARE = {8: 0.5}
 # Chunks between the greedy test evaluations of the time-to-learn curves (`eval_every`).
 EVAL_EVERY_CHUNKS = 3
 # The paper's own setting (`--preset paper`, one environment) at the budget its epsilon schedule
@@ -259,9 +265,9 @@ def table2_cell(method, obstacles, failures=True):
     return cell(part, "td3", method, obstacles, 8, failures, budget=TABLE2_BUDGET)
 
 
-def select_every_chunks(c):
-    """Chunks between cell c's scorings on the selection layouts at its algorithm's GRID_TICKS."""
-    return SELECT_EVERY_CHUNKS[c["algo"]] * SELECT_EVERY_FACTOR.get(c["robots"], 1)
+def select_from(c, ticks):
+    """The tick from which a run of cell c for `ticks` scores the selection layouts."""
+    return int(ticks * SELECT_FROM_SHARE.get(c["robots"], 0.0))
 
 
 def scoring_every(chunks, algo, ticks):
@@ -314,14 +320,16 @@ def scored_episodes(c, ticks=None):
     cell = cell_ticks(c, ticks)
     chunks = max(1, cell // CHUNK_TICKS)
 
-    def times(every):  # every `every` chunks, and after the last
-        return chunks // every + (chunks % every != 0)
+    def times(every, first=1):
+        """Scorings every `every` chunks from chunk `first` on, and one after the last chunk."""
+        return len({k for k in range(max(first, 1), chunks + 1) if k % every == 0} | {chunks})
 
     played = times(scoring_every(EVAL_EVERY_CHUNKS, c["algo"], cell)) * TEST_LAYOUTS
     played += TEST_LAYOUTS + LARGE_LAYOUTS
     if c["preset"] == "strong":
-        every = scoring_every(select_every_chunks(c), c["algo"], cell)
-        played += times(every) * SELECT_LAYOUTS + TEST_LAYOUTS
+        every = scoring_every(SELECT_EVERY_CHUNKS[c["algo"]], c["algo"], cell)
+        first = -(-select_from(c, cell) // CHUNK_TICKS)  # the first chunk ending at or past it
+        played += times(every, first) * SELECT_LAYOUTS + TEST_LAYOUTS
     return played
 
 

@@ -99,14 +99,25 @@ BUSY_MINUTES_WHY = (
     "own in the estimate since)"
 )
 
-# The 8-robot cells (Table II and its control) from before they chose among every other chunk's
-# policy (2026-12-23); the grid moves each here as it retrains it.
+# The 8-robot cells (Table II and its control) from before they scored the selection layouts
+# from half their ticks on (2026-12-23); the grid moves each here as it retrains it.
 EIGHT_ROBOTS_EVERY_CHUNK = os.path.join("benchmarks", "results", "paper_8_robots_every_chunk")
 EIGHT_ROBOTS_EVERY_CHUNK_WHY = (
     "trained with today's settings but scored on the selection layouts after every chunk; with "
     "8 robots those scorings were most of a cell's minutes, and the grid came to 12.2 h against "
-    "its 12, so the 8-robot cells now choose among every other chunk's policy "
-    "(`benchmarks.paper.cells.SELECT_EVERY_FACTOR`) and the grid reruns them"
+    "its 12, so the 8-robot cells now score them from half their ticks on (`select_from`, "
+    "`benchmarks.paper.cells.SELECT_FROM_SHARE`), where every one of these cells' seeds found "
+    "its policy, and the grid reruns them"
+)
+# The plan tried first for the same minutes: scoring every other chunk.
+EIGHT_ROBOTS_EVERY_OTHER_CHUNK = os.path.join(
+    "benchmarks", "results", "paper_8_robots_every_other_chunk"
+)
+EIGHT_ROBOTS_EVERY_OTHER_CHUNK_WHY = (
+    "trained with the selection layouts scored every other chunk instead of every one, for the "
+    "same minutes as scoring from half the ticks on; with half the candidates, seeds chose "
+    "other policies than every chunk's (seed 0 one of tick 12 000, 4.8 points lower on the 1000 "
+    "layouts), so the plan scores every chunk of the second half instead"
 )
 
 
@@ -149,6 +160,12 @@ STRONG_HISTORY = (
         "strong, 8 robots selected every chunk (5 seeds)",
         "8 robots selected every chunk",
         EIGHT_ROBOTS_EVERY_CHUNK_WHY,
+    ),
+    Stage(
+        EIGHT_ROBOTS_EVERY_OTHER_CHUNK,
+        "strong, 8 robots selected every other chunk (5 seeds)",
+        "8 robots selected every other chunk",
+        EIGHT_ROBOTS_EVERY_OTHER_CHUNK_WHY,
     ),
 )
 

@@ -8,14 +8,15 @@ import time
 from benchmarks.common import environment_record
 from benchmarks.paper.cells import (
     EVAL_EVERY_CHUNKS,
+    SELECT_EVERY_CHUNKS,
     cell_seeds,
     cell_ticks,
     gate_every,
     scoring_every,
-    select_every_chunks,
+    select_from,
 )
 from benchmarks.paper.records import ROOT, cell_path, learner_changes
-from jaxswarm.config import strong_config
+from jaxswarm.config import TrainConfig, strong_config
 from jaxswarm.files import write_json_atomically
 
 
@@ -41,7 +42,8 @@ def cell_argv(c, ticks, seeds, out, trained=None):
     TrainConfig fields, gives the scorings' pace it ran with where the plan's has changed since."""
 
     def pace(field, planned):
-        return planned if trained is None else trained.get(field, planned)
+        # a record without the field trained with its default (it did not exist yet)
+        return planned if trained is None else trained.get(field, getattr(TrainConfig, field))
 
     eval_every = pace("eval_every", scoring_every(EVAL_EVERY_CHUNKS, c["algo"], ticks))
     argv = [
@@ -70,9 +72,14 @@ def cell_argv(c, ticks, seeds, out, trained=None):
         argv += ["--preset", c["preset"]]
     if c.get("preset") == "strong":  # only what differs from the preset goes on the command
         strong = strong_config()
-        select_every = pace("select_every", scoring_every(select_every_chunks(c), c["algo"], ticks))
+        select_every = pace(
+            "select_every", scoring_every(SELECT_EVERY_CHUNKS[c["algo"]], c["algo"], ticks)
+        )
         if select_every != strong.select_every:
             argv += ["--set", f"select_every={select_every}"]
+        first = pace("select_from", select_from(c, ticks) if isinstance(ticks, int) else 0)
+        if first != strong.select_from:
+            argv += ["--set", f"select_from={first}"]
         every = pace("gate_every", gate_every(ticks, strong.gate_every))
         if c["obstacles"] == "gate" and every != strong.gate_every:
             argv += ["--set", f"gate_every={every}"]

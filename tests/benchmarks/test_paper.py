@@ -193,7 +193,8 @@ def test_a_long_cell_is_scored_as_often_as_a_grid_length_one():
     }
     assert settings(by_name["paper_budget-dqn-ic-2-n4"]) == {"eval_every": "48"}
     for name in ("table2-td3-gsp-4-n8-fail", "control-td3-gk-2-n8"):
-        assert settings(by_name[name]) == {"eval_every": "3", "select_every": "2"}
+        expected = {"eval_every": "3", "select_every": "1", "select_from": "10000"}
+        assert settings(by_name[name]) == expected
     # The estimate charges the longer run's extra ticks for training, not for more scorings.
     assert cells.scored_episodes(gate) == cells.scored_episodes(cylinders)
     extra = cells.SECONDS_PER_TICK[("strong", "dqn", "ic")] * cylinders["ticks"] * 5
@@ -231,16 +232,17 @@ def test_the_estimate_counts_the_episodes_each_scoring_plays():
     assert cells.scored_episodes(by_name["table1-dqn-ic-2-n4"]) == 10 * 200 + 10 * 100 + 1200
     # The paper preset selects nothing: 500 chunks tested every 48th and after the last.
     assert cells.scored_episodes(by_name["paper_budget-dqn-ic-2-n4"]) == 11 * 100 + 1100
-    # Eight robots choose among every other chunk's policy (5 candidates, not 10), each
-    # episode at a higher price.
+    # Eight robots score the selection layouts from tick 10 000 on (the 5th chunk to the 10th),
+    # each episode at a higher price.
     for name in ("table2-td3-ic-2-n8-fail", "control-td3-ic-2-n8"):
-        assert cells.scored_episodes(by_name[name]) == 5 * 200 + 4 * 100 + 100 + 1000 + 100
+        assert cells.scored_episodes(by_name[name]) == 6 * 200 + 4 * 100 + 100 + 1000 + 100
         assert cells.estimate_seconds(by_name[name]) > cells.estimate_seconds(td3)
 
 
 def test_the_whole_grid_fits_its_budget():
     hours = sum(cells.estimate_seconds(c) for c in cells.grid()) / 3600
-    assert hours <= 12.0, f"the grid is estimated at {hours:.1f} h, over its 12 h"
+    assert cells.GRID_BUDGET_HOURS == 12.0
+    assert hours <= cells.GRID_BUDGET_HOURS, f"the grid is estimated at {hours:.1f} h, over 12 h"
 
 
 def test_cells_are_selected_by_part_or_pattern_in_the_order_given():
@@ -576,15 +578,17 @@ def test_a_records_command_scores_as_often_as_it_trained_not_as_the_plan_does_no
 
     c = cells.table2_cell("ic", "2")
     planned = running.cell_argv(c, c["ticks"], c["seeds"], "out")
-    assert "select_every=2" in planned
+    assert "select_from=10000" in planned
     config = strong_config(algo="td3", method="ic", obstacles="2", num_robots=8)
     trained = json.loads(json.dumps(dataclasses.asdict(config)))
-    trained.update(total_ticks=c["ticks"], select_every=1, eval_every=3)
+    trained.update(total_ticks=c["ticks"], select_every=2, eval_every=3)
+    del trained["select_from"]  # a record from before the field: it trained with its default
     record = dict(
         {k: c[k] for k in ("name", "part", "algo", "method", "obstacles", "robots", "failures")},
         extra={}, preset="strong", config={"config": trained, "seeds": 5},
     )  # fmt: skip
     command = running.from_scratch_command(record)
-    assert "--set select_every=1" in command and "select_every=2" not in command
-    trained["select_every"] = 2  # trained as the plan says now
-    assert "--set select_every=2" in running.from_scratch_command(record)
+    assert "--set select_every=2" in command and "select_from" not in command
+    trained.update(select_every=1, select_from=10000)  # trained as the plan says now
+    command = running.from_scratch_command(record)
+    assert "--set select_every=1 --set select_from=10000" in command

@@ -245,3 +245,18 @@ def test_the_paper_budget_sentence_names_each_cell_with_its_seeds_and_1000_layou
     assert "1 000 000 ticks on 2 cylinders" in sentence
     assert "DQN-IC 12.3% (1 seed) and DDQN-IC 0.0% (3 seeds)" in sentence
     assert readme_figures._paper_budget_sentence([]) == ""
+
+
+def test_the_grid_cost_sentence_sums_todays_grid_and_waits_for_every_cell():
+    every = cells.grid()
+    grid = {c["name"]: dict(c, train_wall_s=90.0 * (1 + (c["robots"] == 8))) for c in every}
+    text = readme_figures._current_grid_cost(grid)
+    assert (
+        f"took {90 * (len(every) + 9) / 3600:.1f} h of training for its {len(every)} cells" in text
+    )
+    assert "an 8-robot cell (Table II and its control) 3 to 3 min" in text
+    assert "a DQN or DDQN cell 2 to 2 min" in text
+    del grid[every[0]["name"]]
+    assert readme_figures._current_grid_cost(grid).startswith(
+        f"The grid has run {len(every) - 1} of its {len(every)} cells"
+    )

@@ -119,7 +119,8 @@ KILLABLE = [
     "--set", "learning_starts=5", "--set", "ddqn.batch_size=32", "--set", "ddqn.buffer_size=5000",
     "--set", "ddqn.hidden=[32, 32]", "--set", "gsp.hidden=[8, 8]", "--set", "gsp.batch_size=8",
     "--set", "gsp.buffer_size=1000", "--set", "select_every=2", "--set", "select_layouts=3",
-    "--eval-episodes", "3", "--eval-large", "4", "--checkpoint-every", "0", "--no-progress",
+    "--set", "select_from=250", "--eval-episodes", "3", "--eval-large", "4",
+    "--checkpoint-every", "0", "--no-progress",
 ]  # fmt: skip
 CHUNKS = 12
 
@@ -173,12 +174,13 @@ def test_a_run_writes_its_outputs(reference):
     assert 0.0 <= report["scripted_success_rate_1000"] <= 1.0
     assert_drawn(os.path.join(reference, "learning_curve.png"))
     assert_drawn(os.path.join(reference, "trajectories.png"), TRAJECTORY_COLOUR)
-    # the chosen policy (select_every=2): scored every second chunk, the last iterate beside it
+    # the chosen policy (select_every=2, select_from=250): scored every second chunk from tick
+    # 300 on, the last iterate beside it
     assert report["policy"] == "chosen on the selection layouts"
-    assert report["chosen_tick"]["1"] in range(100, 601, 100)
+    assert report["chosen_tick"]["1"] in range(300, 601, 100)
     assert set(report["per_seed_last_iterate"]) == {"1"}
     rows = _metrics(reference)
-    assert [len(row.get("select_per_seed", [])) for row in rows] == [0, 1] * (CHUNKS // 2)
+    assert [len(row.get("select_per_seed", [])) for row in rows] == [0] * 5 + [1, 0] * 3 + [1]
     assert rows[-1]["chosen_tick_per_seed"] == [report["chosen_tick"]["1"]]
     assert [row["tick"] for row in rows] == [50 * (i + 1) for i in range(CHUNKS)]
     assert all(np.isfinite(row["loss"]) and row["loss"] > 0 for row in rows[1:])
