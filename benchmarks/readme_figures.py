@@ -298,16 +298,15 @@ def _grid_cost_block(results, grid=None):
     if not (td3 and table2 and q_learning):
         return "The grid's cells have not all been run yet: their times are not known."
 
-    span = _span_min
-
     def per_thousand(records):
         return np.median([1000 * r["train_wall_s"] / _ticks(r) for r in records])
 
     text = _current_grid_cost(grid or {}) + (
         "In the earlier grid (the fast preset, 36 000 ticks, 3 seeds), "
-        f"a TD3 cell with 4 robots took {span(td3)} on the 2-core machine (median "
+        f"a TD3 cell with 4 robots took {_span_min(td3)} on the 2-core machine (median "
         f"{np.median([r['train_wall_s'] for r in td3]) / 60:.0f} min), a Table II cell (8 robots, "
-        f"2 times the ticks) {span(table2)}, a DQN or DDQN cell {span(q_learning)}. "
+        f"2 times the ticks) {_span_min(table2)}, a DQN or DDQN cell "
+        f"{_span_min(q_learning)}. "
         f"Per 1 000 ticks a TD3 cell took a median of {per_thousand(td3):.0f} s with 4 robots and "
         f"{per_thousand(table2):.0f} s with 8: the updates dominate, not the environment. The "
         f"earlier grid's {len(paper_cells)} paper cells (every part but the TD3 ablation) took "
