@@ -279,7 +279,7 @@ def _current_grid_cost(grid):
         for label, chosen in GRID_COST_KINDS
     ]
     hours = sum(grid[c["name"]]["train_wall_s"] for c in every) / 3600
-    estimate = sum(cells.estimate_seconds(c) for c in every) / 3600
+    estimate = cells.estimate_hours(every)
     return (
         f"The grid (the strong preset, 5 seeds a cell) took {hours:.1f} h of training for its "
         f"{len(every)} cells, against {estimate:.1f} h estimated by `python -m benchmarks.paper "

@@ -345,3 +345,8 @@ def estimate_seconds(c, ticks=None, seeds=None):
     episodes = scored_episodes(c, ticks) * seeds + TEST_LAYOUTS + LARGE_LAYOUTS
     scoring = episodes * SECONDS_PER_SCORED_EPISODE[(family, c["robots"])]
     return per_tick * cell_ticks(c, ticks) * seeds + scoring + 60.0
+
+
+def estimate_hours(chosen):
+    """Estimated hours of training the cells `chosen` one after another (estimate_seconds)."""
+    return sum(estimate_seconds(c) for c in chosen) / 3600

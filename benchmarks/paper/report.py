@@ -22,6 +22,7 @@ from benchmarks.paper.cells import (
     PAPER_TABLE2,
     ablation_records,
     cell,
+    estimate_hours,
     estimate_seconds,
     gk_comparison_cell,
     grid,
@@ -60,7 +61,7 @@ def _spaced(n):
 def _budget_lines(results):
     """What the grid's cells train with, and how much of it has run."""
     every = grid()
-    estimate = sum(estimate_seconds(c) for c in every) / 3600
+    estimate = estimate_hours(every)
     hours = sum(r["train_wall_s"] for r in results.values()) / 3600
     done = sum(c["name"] in results for c in every)
     ticks = "; on the gate ".join(
