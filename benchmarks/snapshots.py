@@ -1,0 +1,193 @@
+"""How much a run loses to the choice of its checkpoint, and whether averaging checkpoints helps.
+
+    python -m benchmarks.snapshots --algo dqn --method ic --obstacles 4 --seeds 0 1 2 \\
+        --out benchmarks/results/snapshots/dqn-ic-4.json
+
+Each seed trains with the strong preset as `jaxswarm.run` trains it (one compiled chunk after
+another; scoring leaves training alone). After every chunk its live greedy policy, a snapshot,
+plays the selection layouts and the validation layouts. Per seed, on the validation layouts (the
+test layouts play no part):
+
+- `chosen`: the snapshot the preset keeps, the best on the selection layouts among those scored
+  every `select_every` chunks (ties to the later), and `chosen_every_chunk`, the one it would keep
+  scoring every chunk;
+- `best_snapshot`: the best snapshot on the validation layouts themselves, the most any choice
+  among the snapshots could give;
+- `union_top5`: the share of layouts that one of the five best snapshots on the selection layouts
+  solves (their failures overlap little when it is far above each one's score);
+- `ensembles`: the greedy action of the mean Q values of the K best snapshots on the selection
+  layouts, a snapshot ensemble (Huang et al. 2017), scoring every chunk or every `select_every`.
+
+DQN and DDQN with IC or GK only: their policy is the argmax of one Q network of the policy input,
+so an ensemble is the argmax of the mean. Seeds already in --out are skipped; each seed is written
+when it finishes.
+"""
+
+import argparse
+import json
+import os
+import sys
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from benchmarks.common import environment_record
+from jaxswarm import evaluation, methods
+from jaxswarm.config import strong_config
+from jaxswarm.envs.transport import discrete_to_wheel_delta
+from jaxswarm.files import write_json_atomically
+from jaxswarm.learners.networks import QNetwork
+from jaxswarm.train import make_train
+
+ENSEMBLE_SIZES = (2, 3, 5)
+
+
+def ensemble_policy(config, stacked_params, max_wheel_delta):
+    """evaluation.Policy: the argmax of the mean of the Q networks whose params are stacked on a
+    leading axis (one member: that network's own greedy policy)."""
+    hyper = config.learner
+    network = QNetwork(
+        num_actions=9, hidden=hyper.hidden, layer_norm=hyper.layer_norm, dueling=hyper.dueling
+    )
+
+    def act(obs, team):
+        x = methods.policy_input(config.method, obs, team)
+        q_values = jax.vmap(lambda p: network.apply(p, x))(stacked_params).mean(axis=0)
+        return discrete_to_wheel_delta(jnp.argmax(q_values, axis=-1), max_wheel_delta)
+
+    return act
+
+
+def ranked(selection, ticks, every, chunk_ticks):
+    """Indices of the snapshots scored every `every` chunks (and the last), best first on the
+    selection layouts, ties to the later, as `Trainer.keep` breaks them."""
+    last = len(ticks) - 1
+    scored = [i for i, t in enumerate(ticks) if (t // chunk_ticks) % every == 0 or i == last]
+    return sorted(scored, key=lambda i: (selection[i], ticks[i]), reverse=True)
+
+
+def study_seed(trainer, seed: int) -> dict:
+    config = trainer.config
+    env, env_params = trainer.env, trainer.env.check_params(config.env)
+    validation = evaluation.layout_keys(evaluation.VALIDATION)
+    run_chunk = jax.jit(lambda c: trainer.run_chunk(c, config.chunk_ticks), donate_argnums=0)
+    live = jax.jit(lambda c, keys: trainer.score(trainer.acting(c.replace(chosen=None)), keys))
+    carry = jax.jit(trainer.init)(jax.random.key(seed))
+    snapshots, selection, solved, ticks = [], [], [], []
+    start = time.time()
+    while int(carry.tick) < config.total_ticks:
+        carry = run_chunk(carry)
+        snapshots.append(jax.device_get(trainer.acting(carry.replace(chosen=None)).learner.params))
+        selection.append(float(np.mean(live(carry, trainer.selection_keys).success)))
+        solved.append(np.asarray(live(carry, validation).success))
+        ticks.append(int(carry.tick))
+        print(
+            f"seed {seed} tick {ticks[-1]}: selection {selection[-1]:.3f}, validation "
+            f"{solved[-1].mean():.3f} ({time.time() - start:.0f} s)",
+            flush=True,
+        )
+    solved = np.stack(solved)  # (snapshots, layouts)
+    delta = env_params.max_wheel_delta
+    play = jax.jit(
+        lambda stacked: (
+            evaluation.outcomes(
+                env, env_params, ensemble_policy(config, stacked, delta), validation
+            ).success
+        )
+    )
+
+    def ensemble(indices):
+        stacked = jax.tree.map(lambda *x: jnp.stack(x), *[snapshots[i] for i in indices])
+        return float(np.mean(play(stacked)))
+
+    every_chunk = ranked(selection, ticks, 1, config.chunk_ticks)
+    preset = ranked(selection, ticks, config.select_every, config.chunk_ticks)
+    record = {
+        "seed": seed,
+        "ticks": ticks,
+        "selection": selection,
+        "validation": [float(v) for v in solved.mean(axis=1)],
+        "chosen": {"tick": ticks[preset[0]], "validation": float(solved[preset[0]].mean())},
+        "chosen_every_chunk": {
+            "tick": ticks[every_chunk[0]],
+            "validation": float(solved[every_chunk[0]].mean()),
+        },
+        "best_snapshot": float(solved.mean(axis=1).max()),
+        "union_top5": float(solved[every_chunk[:5]].any(axis=0).mean()),
+        # one member reproduces its snapshot's own score: the check that the ensemble's policy
+        # is the run's
+        "ensemble_of_chosen_alone": ensemble(preset[:1]),
+        "ensembles": {
+            f"top{k}_every_{every}": ensemble(order[:k])
+            for every, order in (("chunk", every_chunk), (config.select_every, preset))
+            for k in ENSEMBLE_SIZES
+        },
+        "wall_s": time.time() - start,
+    }
+    print(json.dumps({k: v for k, v in record.items() if k not in ("ticks", "selection")}))
+    return record
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--algo", default="dqn", help="dqn or ddqn")
+    parser.add_argument("--method", default="ic", help="ic or gk")
+    parser.add_argument("--obstacles", default="4", help="0, 2, 4 or gate")
+    parser.add_argument("--robots", type=int, default=4)
+    parser.add_argument("--steps", type=int, default=None, help="ticks (default: the preset's)")
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument("--out", required=True, help="JSON file, resumed seed by seed")
+    parser.add_argument(
+        "--set", action="append", default=[], metavar="FIELD=VALUE", help="as jaxswarm.run's"
+    )
+    args = parser.parse_args(argv)
+    if args.algo not in ("dqn", "ddqn") or args.method not in ("ic", "gk"):
+        print(
+            f"error: --algo {args.algo} --method {args.method}: snapshot ensembles average Q "
+            "networks of the observation, so --algo must be dqn or ddqn and --method ic or gk",
+            file=sys.stderr,
+        )
+        return 2
+    fields = {"algo": args.algo, "method": args.method, "obstacles": args.obstacles}
+    fields["num_robots"] = args.robots
+    if args.steps is not None:
+        fields["total_ticks"] = args.steps
+    for item in args.set:
+        name, sep, value = item.partition("=")
+        if not sep:
+            print(f"error: --set {item!r} must look like FIELD=VALUE", file=sys.stderr)
+            return 2
+        fields[name.strip()] = value.strip()
+    try:
+        config = strong_config(**fields)
+    except (ValueError, TypeError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    if config.select_every < 1:
+        print(
+            f"error: select_every={config.select_every}: the study compares the snapshots a run "
+            "chooses among, so select_every must be at least 1",
+            file=sys.stderr,
+        )
+        return 2
+    record = {"seeds": {}}
+    if os.path.exists(args.out):
+        with open(args.out) as f:
+            record = json.load(f)
+    trainer = make_train(config)
+    command = "python -m benchmarks.snapshots " + " ".join(argv or sys.argv[1:])
+    for seed in args.seeds:
+        if str(seed) in record["seeds"]:
+            print(f"seed {seed} already in {args.out}; skipped", flush=True)
+            continue
+        record["seeds"][str(seed)] = study_seed(trainer, seed)
+        record.update(command=command, **environment_record())
+        os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
+        write_json_atomically(args.out, record)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
