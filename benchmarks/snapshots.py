@@ -19,8 +19,8 @@ test layouts play no part):
   layouts, a snapshot ensemble (Huang et al. 2017), scoring every chunk or every `select_every`.
 
 DQN and DDQN with IC or GK only: their policy is the argmax of one Q network of the policy input,
-so an ensemble is the argmax of the mean. Seeds already in --out are skipped; each seed is written
-when it finishes.
+so an ensemble is the argmax of the mean. Seeds already in --out are skipped and each seed is
+written when it finishes; a file of other settings (its `config`) is refused.
 """
 
 import argparse
@@ -60,11 +60,13 @@ def ensemble_policy(config, stacked_params, max_wheel_delta):
     return act
 
 
-def ranked(selection, ticks, every, chunk_ticks):
-    """Indices of the snapshots scored every `every` chunks (and the last), best first on the
-    selection layouts, ties to the later, as `Trainer.keep` breaks them."""
+def ranked(selection, ticks, every, chunk_ticks, select_from=0):
+    """Indices of the snapshots that `jaxswarm.run` scores with `select_every` = `every` (every
+    `every` chunks from tick `select_from` on, and the last), best first on the selection layouts,
+    ties to the later, as `Trainer.keep` breaks them."""
     last = len(ticks) - 1
-    scored = [i for i, t in enumerate(ticks) if (t // chunk_ticks) % every == 0 or i == last]
+    due = lambda t: (t // chunk_ticks) % every == 0 and t >= select_from  # noqa: E731
+    scored = [i for i, t in enumerate(ticks) if due(t) or i == last]
     return sorted(scored, key=lambda i: (selection[i], ticks[i]), reverse=True)
 
 
@@ -78,7 +80,11 @@ def study_seed(trainer, seed: int) -> dict:
     snapshots, selection, solved, ticks = [], [], [], []
     start = time.time()
     while int(carry.tick) < config.total_ticks:
-        carry = run_chunk(carry)
+        ticks_left = config.total_ticks - int(carry.tick)
+        if ticks_left < config.chunk_ticks:  # a last, shorter chunk, as jaxswarm.run ends
+            carry = jax.jit(lambda c, n=ticks_left: trainer.run_chunk(c, n))(carry)
+        else:
+            carry = run_chunk(carry)
         snapshots.append(jax.device_get(trainer.acting(carry.replace(chosen=None)).learner.params))
         selection.append(float(np.mean(live(carry, trainer.selection_keys).success)))
         solved.append(np.asarray(live(carry, validation).success))
@@ -103,7 +109,7 @@ def study_seed(trainer, seed: int) -> dict:
         return float(np.mean(play(stacked)))
 
     every_chunk = ranked(selection, ticks, 1, config.chunk_ticks)
-    preset = ranked(selection, ticks, config.select_every, config.chunk_ticks)
+    preset = ranked(selection, ticks, config.select_every, config.chunk_ticks, config.select_from)
     record = {
         "seed": seed,
         "ticks": ticks,
@@ -172,10 +178,17 @@ def main(argv=None) -> int:
             file=sys.stderr,
         )
         return 2
-    record = {"seeds": {}}
+    settings = json.loads(json.dumps(config.to_dict()))  # as the file holds them: lists
+    record = {"config": settings, "seeds": {}}
     if os.path.exists(args.out):
         with open(args.out) as f:
             record = json.load(f)
+        if record.get("config") != settings:
+            print(
+                f"error: {args.out} holds a study of other settings; give another --out",
+                file=sys.stderr,
+            )
+            return 2
     trainer = make_train(config)
     command = "python -m benchmarks.snapshots " + " ".join(argv or sys.argv[1:])
     for seed in args.seeds:

@@ -19,6 +19,8 @@ def test_ranked_filters_by_select_every_and_breaks_ties_to_the_later():
     assert snapshots.ranked(selection, ticks, 1, 1000) == [3, 1, 2, 0, 4]
     # every 2 chunks: ticks 2000 and 4000, and the last snapshot always
     assert snapshots.ranked(selection, ticks, 2, 1000) == [3, 1, 4]
+    # from tick 3000 on (select_from): tick 4000, and the last
+    assert snapshots.ranked(selection, ticks, 2, 1000, select_from=3000) == [3, 4]
 
 
 def test_an_ensemble_acts_on_the_mean_q_and_one_member_as_the_runs_own_policy():
@@ -53,3 +55,10 @@ def test_an_ensemble_acts_on_the_mean_q_and_one_member_as_the_runs_own_policy():
 def test_the_cli_refuses_a_policy_it_cannot_average(capsys):
     assert snapshots.main(["--algo", "td3", "--out", "/nonexistent/x.json"]) == 2
     assert "--algo must be dqn or ddqn" in capsys.readouterr().err
+
+
+def test_a_study_resumes_only_its_own_settings(tmp_path, capsys):
+    out = tmp_path / "study.json"
+    out.write_text('{"config": {"algo": "ddqn"}, "seeds": {}}')
+    assert snapshots.main(["--seeds", "0", "--out", str(out)]) == 2
+    assert "holds a study of other settings" in capsys.readouterr().err
