@@ -24,6 +24,7 @@ written when it finishes; a file of other settings (its `config`) is refused.
 """
 
 import argparse
+import dataclasses
 import json
 import os
 import sys
@@ -39,6 +40,7 @@ from jaxswarm.config import strong_config
 from jaxswarm.envs.transport import discrete_to_wheel_delta
 from jaxswarm.files import write_json_atomically
 from jaxswarm.learners.networks import QNetwork
+from jaxswarm.run import UsageError, _config_fields, _selection_due
 from jaxswarm.train import make_train
 
 ENSEMBLE_SIZES = (2, 3, 5)
@@ -60,13 +62,16 @@ def ensemble_policy(config, stacked_params, max_wheel_delta):
     return act
 
 
-def ranked(selection, ticks, every, chunk_ticks, select_from=0):
-    """Indices of the snapshots that `jaxswarm.run` scores with `select_every` = `every` (every
-    `every` chunks from tick `select_from` on, and the last), best first on the selection layouts,
-    ties to the later, as `Trainer.keep` breaks them."""
+def ranked(config, selection, ticks):
+    """Indices of the snapshots that `jaxswarm.run` scores under `config` (its `select_every`,
+    `select_from` and `chunk_ticks`; the last always), best first on the selection layouts, ties
+    to the later, as `Trainer.keep` breaks them."""
     last = len(ticks) - 1
-    due = lambda t: (t // chunk_ticks) % every == 0 and t >= select_from  # noqa: E731
-    scored = [i for i, t in enumerate(ticks) if due(t) or i == last]
+    scored = [
+        i
+        for i, t in enumerate(ticks)
+        if i == last or _selection_due(config, t // config.chunk_ticks, t)
+    ]
     return sorted(scored, key=lambda i: (selection[i], ticks[i]), reverse=True)
 
 
@@ -108,8 +113,9 @@ def study_seed(trainer, seed: int) -> dict:
         stacked = jax.tree.map(lambda *x: jnp.stack(x), *[snapshots[i] for i in indices])
         return float(np.mean(play(stacked)))
 
-    every_chunk = ranked(selection, ticks, 1, config.chunk_ticks)
-    preset = ranked(selection, ticks, config.select_every, config.chunk_ticks, config.select_from)
+    every_chunk_rule = dataclasses.replace(config, select_every=1, select_from=0)
+    every_chunk = ranked(every_chunk_rule, selection, ticks)
+    preset = ranked(config, selection, ticks)
     record = {
         "seed": seed,
         "ticks": ticks,
@@ -148,6 +154,7 @@ def main(argv=None) -> int:
     parser.add_argument(
         "--set", action="append", default=[], metavar="FIELD=VALUE", help="as jaxswarm.run's"
     )
+    parser.set_defaults(envs=None, failures=False)  # the --set parsing of jaxswarm.run reads them
     args = parser.parse_args(argv)
     if args.algo not in ("dqn", "ddqn") or args.method not in ("ic", "gk"):
         print(
@@ -158,17 +165,9 @@ def main(argv=None) -> int:
         return 2
     fields = {"algo": args.algo, "method": args.method, "obstacles": args.obstacles}
     fields["num_robots"] = args.robots
-    if args.steps is not None:
-        fields["total_ticks"] = args.steps
-    for item in args.set:
-        name, sep, value = item.partition("=")
-        if not sep:
-            print(f"error: --set {item!r} must look like FIELD=VALUE", file=sys.stderr)
-            return 2
-        fields[name.strip()] = value.strip()
     try:
-        config = strong_config(**fields)
-    except (ValueError, TypeError) as error:
+        config = strong_config(**_config_fields(args, fields))
+    except (UsageError, ValueError, TypeError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
     if config.select_every < 1:

@@ -1,5 +1,7 @@
 """benchmarks.snapshots: which snapshot the preset would keep, and the ensemble's policy."""
 
+from types import SimpleNamespace
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -16,11 +18,14 @@ def test_ranked_filters_by_select_every_and_breaks_ties_to_the_later():
     ticks = [1000, 2000, 3000, 4000, 5000]  # chunks of 1000 ticks
     selection = [0.5, 0.9, 0.7, 0.9, 0.1]
     # every chunk: the two 0.9s, the later first
-    assert snapshots.ranked(selection, ticks, 1, 1000) == [3, 1, 2, 0, 4]
+    rule = SimpleNamespace(chunk_ticks=1000, select_every=1, select_from=0)
+    assert snapshots.ranked(rule, selection, ticks) == [3, 1, 2, 0, 4]
     # every 2 chunks: ticks 2000 and 4000, and the last snapshot always
-    assert snapshots.ranked(selection, ticks, 2, 1000) == [3, 1, 4]
+    rule.select_every = 2
+    assert snapshots.ranked(rule, selection, ticks) == [3, 1, 4]
     # from tick 3000 on (select_from): tick 4000, and the last
-    assert snapshots.ranked(selection, ticks, 2, 1000, select_from=3000) == [3, 4]
+    rule.select_from = 3000
+    assert snapshots.ranked(rule, selection, ticks) == [3, 4]
 
 
 def test_an_ensemble_acts_on_the_mean_q_and_one_member_as_the_runs_own_policy():
