@@ -282,21 +282,34 @@ def _convert(text: str, current: Any, name: str):
         raise ValueError(f"{name}={text!r} is not a valid {kind}") from None
 
 
-def override(config, fields: dict):
-    """A copy of a (nested) frozen config with dotted fields replaced: {"td3.gamma": 0.9}."""
+def override(config, fields: dict, prefix: str = ""):
+    """A copy of a (nested) frozen config with dotted fields replaced: {"td3.gamma": 0.9}.
+
+    `prefix` is the dotted path to `config` inside the top-level one, so that an error names
+    the field as the user wrote it ("td3.gamma", not "gamma")."""
     direct, nested = {}, {}
     names = {f.name for f in dataclasses.fields(config)}
     for key, value in fields.items():
         head, _, rest = key.partition(".")
         if head not in names:
             raise ValueError(
-                f"unknown config field {key!r}; fields of {type(config).__name__}: {sorted(names)}"
+                f"unknown config field {prefix + key!r}; fields of {type(config).__name__}: "
+                f"{sorted(names)}"
             )
         if rest:
             nested.setdefault(head, {})[rest] = value
         else:
             current = getattr(config, head)
-            direct[head] = _convert(value, current, key) if isinstance(value, str) else value
+            direct[head] = (
+                _convert(value, current, prefix + key) if isinstance(value, str) else value
+            )
     for head, sub in nested.items():
-        direct[head] = override(getattr(config, head), sub)
-    return dataclasses.replace(config, **direct)
+        direct[head] = override(getattr(config, head), sub, prefix=f"{prefix}{head}.")
+    try:
+        return dataclasses.replace(config, **direct)
+    except ValueError as error:
+        # A nested config's own checks start with its bare field ("gamma=1.5 is ..."): name
+        # the field as the user wrote it.
+        if prefix and not str(error).startswith(prefix):
+            raise ValueError(prefix + str(error)) from None
+        raise

@@ -166,6 +166,16 @@ def _config_fields(args, fields):
     return fields
 
 
+def _check_env_params(config):
+    """The environment's own checks of `config.env`, naming each field as --set writes it."""
+    from jaxswarm.envs import CollectiveTransport
+
+    try:
+        CollectiveTransport(config.num_robots, config.obstacles).check_params(config.env)
+    except (ValueError, TypeError) as error:
+        raise UsageError(f"env.{error}") from None
+
+
 def make_config(args, algo=None):
     from jaxswarm.config import PRESETS
 
@@ -181,11 +191,9 @@ def make_config(args, algo=None):
     )
     try:
         config = PRESETS[args.preset](**fields)
-        from jaxswarm.envs import CollectiveTransport
-
-        CollectiveTransport(config.num_robots, config.obstacles).check_params(config.env)
     except (ValueError, TypeError) as error:
         raise UsageError(str(error)) from None
+    _check_env_params(config)
     return config
 
 
@@ -287,11 +295,9 @@ def brax_config_from_args(args):
     )
     try:
         config = brax_config(PRESETS[args.preset]().env, **fields)
-        from jaxswarm.envs import CollectiveTransport
-
-        CollectiveTransport(config.num_robots, config.obstacles).check_params(config.env)
     except (ValueError, TypeError) as error:
         raise UsageError(str(error)) from None
+    _check_env_params(config)
     return config
 
 

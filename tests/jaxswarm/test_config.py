@@ -1,3 +1,5 @@
+import re
+
 import pytest
 
 from jaxswarm.config import TrainConfig, fast_config, override, paper_config, strong_config
@@ -21,14 +23,16 @@ def test_paper_defaults_match_the_spec():
         ({"method": "xx"}, "method"),
         ({"num_robots": 0}, "num_robots"),
         ({"total_ticks": -5}, "total_ticks"),
-        ({"td3.gamma": "1.5"}, "gamma"),
+        ({"td3.gamma": "1.5"}, "td3.gamma=1.5"),
         ({"nonsense": 1}, "nonsense"),
-        ({"td3.hidden": "[0, 3]"}, "hidden"),
-        ({"td3.lr_anneal": "2"}, "lr_anneal"),
+        ({"dqn.nonsense": 1}, "'dqn.nonsense'"),
+        ({"td3.hidden": "[0, 3]"}, "td3.hidden="),
+        ({"td3.lr_anneal": "2"}, "td3.lr_anneal="),
+        ({"dqn.lr": "abc"}, "dqn.lr='abc'"),
     ],
 )
 def test_bad_fields_name_themselves(fields, message):
-    with pytest.raises(ValueError, match=message):
+    with pytest.raises(ValueError, match=re.escape(message)):
         fast_config(**fields)
 
 
