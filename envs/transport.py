@@ -161,6 +161,31 @@ def discrete_to_wheel_delta(action, max_wheel_delta):
     )
 
 
+def mirror_observation(obs):
+    """(..., 31) -> the observation each robot would have in the world mirrored in the line of
+    its own heading: y components negated, left and right wheels swapped, the ray fan reversed
+    (ray k at 7.5 + 15 k deg mirrors to -7.5 - 15 k = ray 23 - k). The physics, the sensors and
+    every reward are symmetric under that mirror, so it maps a transition to another valid one."""
+    return jnp.concatenate(
+        [
+            obs[..., 0:1],  # robot -> goal, x
+            -obs[..., 1:2],  # robot -> goal, y
+            obs[..., 2:3],  # robot -> payload, x
+            -obs[..., 3:4],  # robot -> payload, y
+            obs[..., 4:5],  # goal distance (or stall count): no direction
+            obs[..., 6:7],  # the right wheel becomes the left
+            obs[..., 5:6],
+            obs[..., 7:][..., ::-1],  # rays
+        ],
+        axis=-1,
+    )
+
+
+def mirror_discrete_action(action):
+    """(...,) int in [0, 9) -> the action with its left and right wheel changes swapped."""
+    return (3 * (action % 3) + action // 3).astype(action.dtype)
+
+
 def _check_choice(name, value, allowed):
     if value not in allowed:
         raise ValueError(f"{name}={value!r} is not allowed; choose one of {allowed}")

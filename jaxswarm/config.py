@@ -10,7 +10,7 @@ from typing import Any
 from jaxswarm.envs import EnvParams
 from jaxswarm.envs.transport import OBSTACLES
 from jaxswarm.learners import DDPGConfig, DQNConfig, GSPConfig, td3_config
-from jaxswarm.methods import METHODS
+from jaxswarm.methods import METHODS, MIRRORED
 
 ALGOS = ("dqn", "ddqn", "ddpg", "td3")
 DISCRETE_ALGOS = ("dqn", "ddqn")
@@ -55,6 +55,11 @@ class TrainConfig:
         earlier one that timed out (jaxswarm.layout_replay; 0: every episode draws a fresh
         layout, the paper). Scoring never replays.
       layout_replay_size: how many timed-out start keys the replay keeps (a ring).
+      mirror_augment: each sampled transition is, with probability 1/2, replaced by its mirror
+        image (the world reflected in the robot's heading line: `methods.mirror_policy_input`,
+        left and right wheels swapped in the action), which the physics, sensors and rewards
+        make just as valid; the policy learns the task's left-right symmetry for free, with no
+        more updates. IC and GSP only. False: the replay as stored (the paper).
     """
 
     algo: str = "td3"
@@ -82,6 +87,7 @@ class TrainConfig:
     select_layouts: int = 200
     layout_replay: float = 0.0
     layout_replay_size: int = 256
+    mirror_augment: bool = False
     env: EnvParams = dataclasses.field(default_factory=EnvParams)
     dqn: DQNConfig = dataclasses.field(default_factory=DQNConfig)
     ddqn: DQNConfig = dataclasses.field(default_factory=lambda: DQNConfig(double=True))
@@ -115,6 +121,12 @@ class TrainConfig:
                 "probability, below 1 so that fresh layouts keep coming)"
             )
         _int_at_least("layout_replay_size", self.layout_replay_size, self.num_envs)
+        _choice("mirror_augment", self.mirror_augment, (False, True))
+        if self.mirror_augment and self.method not in MIRRORED:
+            raise ValueError(
+                f"mirror_augment=True needs method in {MIRRORED}, not {self.method!r}: GK's "
+                "world-frame positions cannot be mirrored from the policy input alone"
+            )
         if self.policy_ema_tau is not None and not 0.0 < self.policy_ema_tau <= 1.0:
             raise ValueError(
                 f"policy_ema_tau={self.policy_ema_tau!r} is out of range; allowed None or (0, 1]"

@@ -12,7 +12,12 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxswarm.envs import OBS_DIM, TeamView
-from jaxswarm.envs.transport import POSITION_SCALE, SPEED_SCALE
+from jaxswarm.envs.transport import (
+    POSITION_SCALE,
+    SPEED_SCALE,
+    mirror_discrete_action,
+    mirror_observation,
+)
 
 METHODS = ("ic", "gk", "gsp")
 
@@ -67,3 +72,37 @@ def policy_input(method: str, obs, team: TeamView, gsp_prediction=None) -> jax.A
         column = jnp.broadcast_to(gsp_prediction, (obs.shape[0], 1)).astype(obs.dtype)
         return jnp.concatenate([obs, column], axis=-1)
     raise ValueError(f"method={method!r} is not allowed; choose one of {METHODS}")
+
+
+MIRRORED = ("ic", "gsp")  # GK's world-frame positions cannot be mirrored from the input alone
+
+
+def mirror_policy_input(method: str, inputs) -> jax.Array:
+    """(..., D) policy inputs -> those of the world mirrored in each robot's heading line
+    (`transport.mirror_observation`). GSP's predicted heading change turns the other way.
+    GK's positions are in the world frame, and the mirror line runs through the robot, whose
+    own world position the input does not hold: GK has no mirror."""
+    mirrored = mirror_observation(inputs[..., :OBS_DIM])
+    if method == "ic":
+        return mirrored
+    if method == "gsp":
+        return jnp.concatenate([mirrored, -inputs[..., OBS_DIM:]], axis=-1)
+    raise ValueError(f"method={method!r} has no mirrored input; allowed {MIRRORED}")
+
+
+def mirror_at_random(key, batch, method: str, discrete: bool):
+    """A batch of `learners.Transition`s (leading axis B) with each one, with probability 1/2,
+    replaced by its mirror image: inputs mirrored, the action's left and right wheel changes
+    swapped; return, termination and steps unchanged (the rewards are symmetric)."""
+    flip = jax.random.bernoulli(key, 0.5, batch.reward.shape)  # (B,)
+    action = mirror_discrete_action(batch.action) if discrete else batch.action[..., ::-1]
+    mirrored = batch.replace(
+        obs=mirror_policy_input(method, batch.obs),
+        action=action,
+        next_obs=mirror_policy_input(method, batch.next_obs),
+    )
+    return jax.tree.map(
+        lambda m, x: jnp.where(flip.reshape(flip.shape + (1,) * (x.ndim - 1)), m, x),
+        mirrored,
+        batch,
+    )

@@ -235,6 +235,10 @@ def make_train(config: TrainConfig) -> Trainer:
         def one_update(learner_state, key):
             key_sample, key_update = jax.random.split(key)
             batch = replay_sample(key_sample, carry.replay, batch_size)
+            if config.mirror_augment:  # its own key, so that runs without it draw as before
+                batch = methods.mirror_at_random(
+                    jax.random.fold_in(key_sample, 1), batch, config.method, config.discrete
+                )
             learner_state, metrics = learner.update(key_update, learner_state, batch)
             # DQN reports "loss", DDPG/TD3 "critic_loss": the TD loss either way.
             return learner_state, metrics["loss"] if "loss" in metrics else metrics["critic_loss"]
