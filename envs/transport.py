@@ -16,7 +16,8 @@ Reward, (N,) float32, plus goal_bonus on the arriving tick:
   "push" = progress_scale * ((1 - push_weight) * that decrease + push_weight * the distance robot
   i's wheels drove it towards the goal this tick) - proximity term: credit for its own part.
   With push_credit "moving", that drive is scaled by the payload's speed as a share of full
-  speed, so robots that press a payload still against an obstacle earn nothing for it.
+  speed, so robots that press a payload still against an obstacle earn nothing for it; with
+  "unless_still", the full drive on any tick the payload moves at least STALL_STEP, none otherwise.
   Both subtract time_penalty each tick: with a reward that is positive while moving, arriving
   would end the income, and a learner may prefer to circle the goal (we saw it do so).
 terminated: the payload centre is inside the goal disc. truncated: the time limit (or, with
@@ -39,7 +40,7 @@ OBSTACLES = ("0", "2", "4", "gate")
 REWARDS = ("paper", "progress", "push")
 PROGRESS_ROUTES = ("straight", "gate_opening", "around_obstacles", "shortest_path")
 PROXIMITY_REDUCTIONS = ("mean", "sum")
-PUSH_CREDITS = ("commanded", "moving")
+PUSH_CREDITS = ("commanded", "moving", "unless_still")
 OBSERVED_PROXIMITIES = ("sensor", "linear")
 NUM_ACTIONS = 9
 POSITION_SCALE = 15.0  # metres
@@ -74,7 +75,9 @@ class EnvParams:
     push_weight: float = 0.5  # share of the robot's own push in the "push" reward
     # What a robot's push is: the travel its wheels command ("commanded"), which pays it for
     # pressing against an obstacle that holds the payload still; or that travel scaled by the
-    # payload's speed as a share of full speed ("moving"), which pays only a push that moves it.
+    # payload's speed as a share of full speed ("moving"), which pays only a push that moves it;
+    # or the commanded travel on every tick the payload moves at least STALL_STEP ("unless_still"):
+    # pressing a payload that an obstacle holds still earns nothing, any moving push its full share.
     push_credit: str = struct.field(pytree_node=False, default="commanded")
     goal_bonus: float = 0.0  # reward to every robot on the tick the payload reaches the goal
     time_penalty: float = 0.0  # subtracted every tick from the "progress" and "push" rewards
@@ -660,5 +663,7 @@ class CollectiveTransport:
         if params.push_credit == "moving":
             full_speed = params.max_wheel_speed / 100.0 * params.dt  # metres a tick
             push = push * jnp.minimum(geo.safe_norm(displacement) / full_speed, 1.0)
+        elif params.push_credit == "unless_still":
+            push = jnp.where(geo.safe_norm(displacement) >= STALL_STEP, push, 0.0)
         mixed = (1.0 - params.push_weight) * progress + params.push_weight * push
         return params.progress_scale * mixed - proximity - params.time_penalty

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from jaxswarm.envs import CollectiveTransport
+from jaxswarm.envs.transport import STALL_STEP
 
 NUM_ROBOTS = 4
 
@@ -207,3 +208,29 @@ def test_moving_push_credit_pays_nothing_for_pressing_against_a_cylinder():
     np.testing.assert_allclose(
         step(state, zero, commanded)[2], step(state, zero, moving)[2], atol=1e-3
     )
+
+
+def test_unless_still_push_credit_pays_no_drive_while_the_payload_stands_still():
+    env = CollectiveTransport(num_robots=NUM_ROBOTS, obstacles="2")
+    step = jax.jit(env.step_no_reset)
+    commanded = env.default_params.replace(reward="push", time_penalty=1.0)
+    unless = commanded.replace(push_credit="unless_still")
+    zero = np.zeros((NUM_ROBOTS, 2), np.float32)
+    cylinders = np.array([[-1.8, 0.0], [-4.5, 4.0]], np.float32)  # straight ahead, as above
+    state = _placed(env, (-2.9, 0.0), np.zeros(4), 10.0)
+    state = state.replace(layout=state.layout.replace(cylinders=cylinders))
+    for _ in range(20):
+        state = step(state, zero, commanded)[1]
+    _, pressed, paid, _, _, info = step(state, zero, commanded)
+    earned = step(state, zero, unless)[2]
+    assert float(np.linalg.norm(pressed.payload_pos - state.payload_pos)) < STALL_STEP
+    want, _, own = _by_hand(commanded, state, pressed, info.final_obs, False)
+    # still: the drive's share is gone, the progress and the penalties stay
+    np.testing.assert_allclose(
+        earned, want - unless.progress_scale * unless.push_weight * own, atol=2e-4
+    )
+    assert np.all(np.asarray(paid) - np.asarray(earned) > 0.45)
+    # moving (in the open at full speed, 1 cm a tick): the full drive, as "commanded"
+    state = _placed(env, (-2.0, -3.0), np.zeros(4), 10.0)
+    state = state.replace(layout=state.layout.replace(cylinders=cylinders))
+    np.testing.assert_array_equal(step(state, zero, commanded)[2], step(state, zero, unless)[2])
