@@ -175,23 +175,34 @@ def test_shortest_path_route_calls_pushing_into_a_dead_end_a_loss():
     np.testing.assert_allclose(a, b, atol=1e-5)
 
 
-def test_moving_push_credit_pays_nothing_for_pressing_against_a_cylinder():
+def _pressing_and_free(env, step, params):
+    """A team driving at the goal (+x) at full speed, settled against a cylinder straight ahead,
+    and the same team in the open."""
+    cylinders = np.array([[-1.8, 0.0], [-4.5, 4.0]], np.float32)
+
+    def placed(at):
+        state = _placed(env, at, np.zeros(4), 10.0)
+        return state.replace(layout=state.layout.replace(cylinders=cylinders))
+
+    state = placed((-2.9, 0.0))
+    for _ in range(20):  # settle against it
+        state = step(state, np.zeros((NUM_ROBOTS, 2), np.float32), params)[1]
+    return state, placed((-2.0, -3.0))
+
+
+def test_moving_and_unless_still_push_credit_pay_nothing_for_pressing_against_a_cylinder():
     env = CollectiveTransport(num_robots=NUM_ROBOTS, obstacles="2")
     step = jax.jit(env.step_no_reset)
     commanded = env.default_params.replace(reward="push", time_penalty=1.0)
     moving = commanded.replace(push_credit="moving")
+    unless = commanded.replace(push_credit="unless_still")
     zero = np.zeros((NUM_ROBOTS, 2), np.float32)
-    # Every robot drives at the goal (+x) at full speed into a cylinder straight ahead.
-    cylinders = np.array([[-1.8, 0.0], [-4.5, 4.0]], np.float32)
-    state = _placed(env, (-2.9, 0.0), np.zeros(4), 10.0)
-    state = state.replace(layout=state.layout.replace(cylinders=cylinders))
-    for _ in range(20):  # settle against it
-        state = step(state, zero, commanded)[1]
+    state, free = _pressing_and_free(env, step, commanded)
     _, pressed, paid, _, _, info = step(state, zero, commanded)
     _, pressed_again, earned, *_ = step(state, zero, moving)
     np.testing.assert_array_equal(pressed.payload_pos, pressed_again.payload_pos)  # reward only
     moved = float(np.linalg.norm(pressed.payload_pos - state.payload_pos))
-    assert moved < 2e-3  # held still: full speed is 1 cm a tick
+    assert moved < STALL_STEP  # held still: full speed is 1 cm a tick
     # commanded: half the reward is the robots' own drive, +0.5 a tick, though nothing moves
     want, _, own = _by_hand(commanded, state, pressed, info.final_obs, False)
     np.testing.assert_allclose(paid, want, atol=2e-4)
@@ -202,35 +213,10 @@ def test_moving_push_credit_pays_nothing_for_pressing_against_a_cylinder():
     np.testing.assert_allclose(earned, scaled, atol=2e-4)
     assert np.all(np.asarray(earned) < -0.9)
     assert np.all(np.asarray(paid) - np.asarray(earned) > 0.45)
-    # In the open at full speed the two agree.
-    state = _placed(env, (-2.0, -3.0), np.zeros(4), 10.0)
-    state = state.replace(layout=state.layout.replace(cylinders=cylinders))
-    np.testing.assert_allclose(
-        step(state, zero, commanded)[2], step(state, zero, moving)[2], atol=1e-3
-    )
-
-
-def test_unless_still_push_credit_pays_no_drive_while_the_payload_stands_still():
-    env = CollectiveTransport(num_robots=NUM_ROBOTS, obstacles="2")
-    step = jax.jit(env.step_no_reset)
-    commanded = env.default_params.replace(reward="push", time_penalty=1.0)
-    unless = commanded.replace(push_credit="unless_still")
-    zero = np.zeros((NUM_ROBOTS, 2), np.float32)
-    cylinders = np.array([[-1.8, 0.0], [-4.5, 4.0]], np.float32)  # straight ahead, as above
-    state = _placed(env, (-2.9, 0.0), np.zeros(4), 10.0)
-    state = state.replace(layout=state.layout.replace(cylinders=cylinders))
-    for _ in range(20):
-        state = step(state, zero, commanded)[1]
-    _, pressed, paid, _, _, info = step(state, zero, commanded)
-    earned = step(state, zero, unless)[2]
-    assert float(np.linalg.norm(pressed.payload_pos - state.payload_pos)) < STALL_STEP
-    want, _, own = _by_hand(commanded, state, pressed, info.final_obs, False)
-    # still: the drive's share is gone, the progress and the penalties stay
-    np.testing.assert_allclose(
-        earned, want - unless.progress_scale * unless.push_weight * own, atol=2e-4
-    )
-    assert np.all(np.asarray(paid) - np.asarray(earned) > 0.45)
-    # moving (in the open at full speed, 1 cm a tick): the full drive, as "commanded"
-    state = _placed(env, (-2.0, -3.0), np.zeros(4), 10.0)
-    state = state.replace(layout=state.layout.replace(cylinders=cylinders))
-    np.testing.assert_array_equal(step(state, zero, commanded)[2], step(state, zero, unless)[2])
+    # unless_still: no drive at all while the payload stands still; progress and penalties stay
+    unpaid = step(state, zero, unless)[2]
+    np.testing.assert_allclose(unpaid, want - unless.progress_scale * w * own, atol=2e-4)
+    # In the open at full speed the three agree; unless_still pays the drive in full.
+    paid_free = step(free, zero, commanded)[2]
+    np.testing.assert_allclose(paid_free, step(free, zero, moving)[2], atol=1e-3)
+    np.testing.assert_array_equal(paid_free, step(free, zero, unless)[2])
