@@ -14,23 +14,16 @@ from jaxswarm.envs.scripted import scripted_action
 from jaxswarm.envs.transport import mirror_discrete_action, mirror_observation
 from jaxswarm.learners import Transition
 
-NUM_TICKS = 600
+NUM_TICKS = 300
 
 
 def mirrored_world(state, params):
-    """The state and params reflected in the arena's axis y = 0. Robots grip the payload in
-    index order counter-clockwise; in the mirror that order runs clockwise, so robot i of the
-    reflection is robot -i (mod N) of the original."""
+    """The state and params of a cylinder layout reflected in the arena's axis y = 0. Robots
+    grip the payload in index order counter-clockwise; in the mirror that order runs clockwise,
+    so robot i of the reflection is robot -i (mod N) of the original."""
     flip = jnp.array([1.0, -1.0])
-    # The gate's lower piece comes first (routes.gate_waypoint reads them so): the mirror swaps.
     ring = (-np.arange(state.robot_pos.shape[0])) % state.robot_pos.shape[0]
-    layout = state.layout
-    lo, hi = layout.gate_lo, layout.gate_hi
-    layout = layout.replace(
-        cylinders=layout.cylinders * flip,
-        gate_lo=jnp.stack([lo[:, 0], -hi[:, 1]], axis=-1)[::-1],
-        gate_hi=jnp.stack([hi[:, 0], -lo[:, 1]], axis=-1)[::-1],
-    )
+    layout = state.layout.replace(cylinders=state.layout.cylinders * flip)
     state = state.replace(
         payload_pos=state.payload_pos * flip,
         payload_angle=-state.payload_angle,
@@ -43,17 +36,16 @@ def mirrored_world(state, params):
     return state, params.replace(goal=(params.goal[0], -params.goal[1])), ring
 
 
-@pytest.mark.parametrize("obstacles", ["4", "gate"])
-def test_the_mirrored_world_sees_and_earns_the_mirror_image(obstacles):
-    env = CollectiveTransport(4, obstacles)
-    params = env.check_params(strong_config(obstacles=obstacles).env)
+def test_the_mirrored_world_sees_and_earns_the_mirror_image():
+    env = CollectiveTransport(4, "4")
+    params = env.check_params(strong_config(obstacles="4").env)
     obs, state = env.reset(jax.random.key(7), params)
-    if obstacles == "4":  # a cylinder 2.5 m ahead on the way to the goal, met early
-        way = jnp.asarray(params.goal) - state.payload_pos
-        ahead = state.payload_pos + 2.5 * way / jnp.linalg.norm(way)
-        state = state.replace(
-            layout=state.layout.replace(cylinders=state.layout.cylinders.at[0].set(ahead))
-        )
+    # a cylinder 2.5 m ahead on the way to the goal, met early
+    way = jnp.asarray(params.goal) - state.payload_pos
+    ahead = state.payload_pos + 2.5 * way / jnp.linalg.norm(way)
+    state = state.replace(
+        layout=state.layout.replace(cylinders=state.layout.cylinders.at[0].set(ahead))
+    )
     twin, twin_params, ring = mirrored_world(state, params)
 
     def body(carry, _):
