@@ -39,7 +39,7 @@ from jaxswarm import evaluation, methods
 from jaxswarm.config import strong_config
 from jaxswarm.envs.transport import discrete_to_wheel_delta
 from jaxswarm.files import write_json_atomically
-from jaxswarm.learners.networks import QNetwork
+from jaxswarm.learners.dqn import q_network
 from jaxswarm.run import UsageError, _config_fields, _selection_due
 from jaxswarm.train import make_train
 
@@ -49,10 +49,7 @@ ENSEMBLE_SIZES = (2, 3, 5)
 def ensemble_policy(config, stacked_params, max_wheel_delta):
     """evaluation.Policy: the argmax of the mean of the Q networks whose params are stacked on a
     leading axis (one member: that network's own greedy policy)."""
-    hyper = config.learner
-    network = QNetwork(
-        num_actions=9, hidden=hyper.hidden, layer_norm=hyper.layer_norm, dueling=hyper.dueling
-    )
+    network = q_network(config.learner)
 
     def act(obs, team):
         x = methods.policy_input(config.method, obs, team)

@@ -138,6 +138,16 @@ def make_optimizer(
     return optax.chain(optax.clip_by_global_norm(max_grad_norm), adam)
 
 
+def q_network(config: DQNConfig, num_actions: int = 9) -> QNetwork:
+    """The Q network `make_dqn` learns with `config` (its widths, LayerNorm and dueling head)."""
+    return QNetwork(
+        num_actions=num_actions,
+        hidden=config.hidden,
+        layer_norm=config.layer_norm,
+        dueling=config.dueling,
+    )
+
+
 def make_dqn(config: DQNConfig, obs_dim: int, num_actions: int = 9) -> Learner:
     """Builds the DQN (or DDQN if ``config.double``) learner.
 
@@ -149,12 +159,7 @@ def make_dqn(config: DQNConfig, obs_dim: int, num_actions: int = 9) -> Learner:
     Returns:
         A Learner; actions are int32 (num_actors,).
     """
-    network = QNetwork(
-        num_actions=num_actions,
-        hidden=config.hidden,
-        layer_norm=config.layer_norm,
-        dueling=config.dueling,
-    )
+    network = q_network(config, num_actions)
     optimizer = make_optimizer(config.lr, config.max_grad_norm, config.lr_anneal_steps)
     hold_exponent = config.hold_exponent  # None: plain epsilon-greedy
 
