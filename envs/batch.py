@@ -21,6 +21,16 @@ import jax
 import jax.numpy as jnp
 
 
+def select_rows(mask, new, old):
+    """Row b of every leaf from `new` where mask[b], else from `old`: (B,) bool mask, two
+    pytrees of the same structure whose leaves share the leading axis B."""
+
+    def select(n, o):
+        return jnp.where(jnp.reshape(mask, mask.shape + (1,) * (o.ndim - 1)), n, o)
+
+    return jax.tree.map(select, new, old)
+
+
 def resolve_max_resets(num_envs: int, max_resets: int | None) -> int:
     """New episodes drawn sparsely per tick; the default, 1/32 of the batch, is far above the
     usual endings per tick (a few per thousand environments)."""

@@ -58,6 +58,7 @@ def import_brax():
 
 _base, _training = import_brax()
 
+from jaxswarm.envs.batch import select_rows  # noqa: E402
 from jaxswarm.envs.transport import CollectiveTransport, EnvParams  # noqa: E402
 
 RESET_KEY = "reset_key"  # info entry: the key of the next layout this environment draws
@@ -136,13 +137,8 @@ class RedrawingAutoReset(_training.Wrapper):
         state = self.env.step(state, action)
         keys = jax.vmap(jax.random.split)(state.info[RESET_KEY])
         fresh = self.env.reset(keys[:, 0])
-
-        def where_done(new, old):
-            done = jnp.reshape(state.done, state.done.shape + (1,) * (new.ndim - 1))
-            return jnp.where(done, new, old)
-
-        pipeline_state = jax.tree.map(where_done, fresh.pipeline_state, state.pipeline_state)
-        obs = where_done(fresh.obs, state.obs)
+        pipeline_state = select_rows(state.done, fresh.pipeline_state, state.pipeline_state)
+        obs = select_rows(state.done, fresh.obs, state.obs)
         state.info[RESET_KEY] = keys[:, 1]
         return state.replace(pipeline_state=pipeline_state, obs=obs)
 

@@ -20,6 +20,7 @@ import numpy as np
 from flax import struct
 
 from jaxswarm.envs import CollectiveTransport, EnvParams, TeamView
+from jaxswarm.envs.batch import select_rows
 
 # Two-sided 95% Student-t quantiles for 1..30 degrees of freedom (then the normal's 1.96 is close).
 _T975 = (
@@ -242,11 +243,7 @@ def outcomes(
         next_episode = next_episode + jnp.sum(ended)
 
         def refill(obs, state, team):
-            fresh = begin(episode)
-            where = lambda new, old: jnp.where(
-                ended.reshape(ended.shape + (1,) * (old.ndim - 1)), new, old
-            )
-            return jax.tree.map(where, fresh, (obs, state, team))
+            return select_rows(ended, begin(episode), (obs, state, team))
 
         obs, state, team = jax.lax.cond(jnp.any(ended), refill, lambda *x: x, obs, state, team)
         t = jnp.where(ended, 0, t)

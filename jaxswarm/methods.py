@@ -12,6 +12,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxswarm.envs import OBS_DIM, TeamView
+from jaxswarm.envs.batch import select_rows
 from jaxswarm.envs.transport import (
     POSITION_SCALE,
     SPEED_SCALE,
@@ -101,8 +102,4 @@ def mirror_at_random(key, batch, method: str, discrete: bool):
         action=action,
         next_obs=mirror_policy_input(method, batch.next_obs),
     )
-    return jax.tree.map(
-        lambda m, x: jnp.where(flip.reshape(flip.shape + (1,) * (x.ndim - 1)), m, x),
-        mirrored,
-        batch,
-    )
+    return select_rows(flip, mirrored, batch)

@@ -108,6 +108,16 @@ def test_max_resets_must_be_positive(env, params):
         batch.step(env, None, None, action, params, max_resets=0)
 
 
+def test_select_rows_takes_each_row_from_the_side_its_flag_names():
+    mask = jnp.array([True, False, True])
+    new = {"scalar": jnp.arange(3.0), "matrix": jnp.ones((3, 2, 2))}
+    old = {"scalar": -jnp.arange(3.0), "matrix": jnp.zeros((3, 2, 2))}
+    chosen = batch.select_rows(mask, new, old)
+    np.testing.assert_array_equal(chosen["scalar"], [0.0, -1.0, 2.0])
+    np.testing.assert_array_equal(chosen["matrix"][:, 0, 0], [1.0, 0.0, 1.0])
+    np.testing.assert_array_equal(chosen["matrix"].reshape(3, 4).min(1), [1.0, 0.0, 1.0])
+
+
 def _driven_at_the_right_wall(env, params, num_touching, gap=0.004):
     """NUM_ENVS environments driving at full speed in +x; the first `num_touching` start `gap`
     metres from the right wall, so this tick's 1 cm of travel runs into it."""
