@@ -39,7 +39,10 @@ def gate_waypoint(pos, goal, gate_lo, gate_hi, clearance=geo.AGGREGATE_RADIUS):
       it is continuous in `pos` (the crossing has to lie in the opening).
     """
     gate_x = (gate_lo[0, 0] + gate_hi[0, 0]) / 2
-    low, high = gate_hi[0, 1] + clearance, gate_lo[1, 1] - clearance
+    # The opening runs from the lower piece's top to the upper piece's bottom, whichever order
+    # the layout lists the pieces in.
+    low = jnp.minimum(gate_hi[0, 1], gate_hi[1, 1]) + clearance
+    high = jnp.maximum(gate_lo[0, 1], gate_lo[1, 1]) - clearance
     low, high = jnp.minimum(low, (low + high) / 2), jnp.maximum(high, (low + high) / 2)
     before = (pos[0] < gate_x) & (goal[0] > gate_x)
     along = (gate_x - pos[0]) / jnp.where(before, goal[0] - pos[0], 1.0)

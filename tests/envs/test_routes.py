@@ -44,6 +44,9 @@ def test_gate_waypoint_follows_the_straight_line_when_clear_else_the_opening_edg
     ys = np.linspace(-4.0, 4.5, 400)
     lengths = np.array([route([-6.0, y])[1] for y in ys])
     assert np.all(np.abs(np.diff(lengths)) <= np.diff(ys) * (1 + 1e-4))
+    # A layout may list the gate's pieces in either order: the same opening, the same route.
+    swapped = routes.gate_waypoint(np.float32([-6.0, -3.0]), goal, gate_lo[::-1], gate_hi[::-1])
+    np.testing.assert_allclose(swapped[0], [GATE_X, OPENING_LOW + CLEARANCE], atol=1e-5)
 
 
 def test_around_disc_is_tangents_and_arc_when_blocked_else_straight():
