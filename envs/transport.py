@@ -287,6 +287,20 @@ class CollectiveTransport:
         obs, readings = self._observe(state, params)
         return obs, state, self.team_view(state, params, readings)
 
+    def episode_from(self, state: EnvState, params: EnvParams):
+        """state -> (obs, state, team view) of a new episode that starts in `state`'s pose and
+        layout: its clock and stall count at 0, a failed robot still failed and the others
+        failing as many ticks on as they would have."""
+        state = state.replace(
+            time=jnp.zeros_like(state.time),
+            fail_tick=jnp.where(
+                state.fail_tick == layouts.NEVER, layouts.NEVER, state.fail_tick - state.time
+            ),
+            stall=None if state.stall is None else jnp.zeros_like(state.stall),
+        )
+        obs, readings = self._observe(state, params)
+        return obs, state, self.team_view(state, params, readings)
+
     def _initial_state(self, key, params):
         key_pos, key_angle, key_obstacles, key_fail = jax.random.split(key, 4)
         payload_pos = jax.random.uniform(

@@ -55,6 +55,11 @@ class TrainConfig:
         earlier one that timed out (jaxswarm.layout_replay; 0: every episode draws a fresh
         layout, the paper). Scoring never replays.
       layout_replay_size: how many timed-out start keys the replay keeps (a ring).
+      stuck_starts: the probability that a new training episode starts in the state an earlier
+        one was truncated in, short of the goal (jaxswarm.stuck_starts: the pocket a policy got
+        stuck in, with `env.stall_limit`; 0: every episode starts fresh, the paper). Scoring
+        never does. Not with layout_replay.
+      stuck_starts_size: how many such states are kept (a ring).
       mirror_augment: each sampled transition is, with probability 1/2, replaced by its mirror
         image (the world reflected in the robot's heading line: `methods.mirror_policy_input`,
         left and right wheels swapped in the action), which the physics, sensors and rewards
@@ -87,6 +92,8 @@ class TrainConfig:
     select_layouts: int = 200
     layout_replay: float = 0.0
     layout_replay_size: int = 256
+    stuck_starts: float = 0.0
+    stuck_starts_size: int = 64
     mirror_augment: bool = False
     env: EnvParams = dataclasses.field(default_factory=EnvParams)
     dqn: DQNConfig = dataclasses.field(default_factory=DQNConfig)
@@ -121,6 +128,17 @@ class TrainConfig:
                 "probability, below 1 so that fresh layouts keep coming)"
             )
         _int_at_least("layout_replay_size", self.layout_replay_size, self.num_envs)
+        if not 0.0 <= self.stuck_starts < 1.0:
+            raise ValueError(
+                f"stuck_starts={self.stuck_starts!r} is out of range; allowed [0, 1) (a "
+                "probability, below 1 so that fresh layouts keep coming)"
+            )
+        _int_at_least("stuck_starts_size", self.stuck_starts_size, self.num_envs)
+        if self.stuck_starts and self.layout_replay:
+            raise ValueError(
+                f"stuck_starts={self.stuck_starts!r} and layout_replay={self.layout_replay!r} "
+                "cannot both be set: each decides how new training episodes start"
+            )
         _choice("mirror_augment", self.mirror_augment, (False, True))
         if self.mirror_augment and self.method not in MIRRORED:
             raise ValueError(

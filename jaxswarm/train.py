@@ -17,7 +17,7 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
-from jaxswarm import evaluation, layout_replay, methods
+from jaxswarm import evaluation, layout_replay, methods, stuck_starts
 from jaxswarm.config import TrainConfig
 from jaxswarm.envs import CollectiveTransport, EnvState, TeamView, batch, discrete_to_wheel_delta
 from jaxswarm.learners import (
@@ -89,6 +89,8 @@ class TrainCarry:
     # the start keys of the current episodes and of those that timed out; None when
     # layout_replay is 0
     layouts: layout_replay.LayoutReplay | None = None
+    # the states that earlier episodes were truncated in; None when stuck_starts is 0
+    stuck: stuck_starts.StuckStarts | None = None
 
 
 def _zero_stats():
@@ -218,6 +220,9 @@ def make_train(config: TrainConfig) -> Trainer:
             layouts=layout_replay.init(episode_keys, config.layout_replay_size)
             if config.layout_replay
             else None,
+            stuck=stuck_starts.init(env_state, config.stuck_starts_size)
+            if config.stuck_starts
+            else None,
             policy_ema=None if config.policy_ema_tau is None else learner_state.params,
             chosen=None
             if not config.select_every
@@ -275,7 +280,7 @@ def make_train(config: TrainConfig) -> Trainer:
         # New episodes start with the curriculum's opening that counts this tick's endings.
         next_opening = opening(episodes)
         reset_params = env_params.replace(gate_opening=next_opening)
-        layouts = carry.layouts
+        layouts, stuck = carry.layouts, carry.stuck
         if config.layout_replay:
             key_reset, key_replay = jax.random.split(key_reset)
             layouts = layout_replay.remember(layouts, truncated & ~terminated)
@@ -283,12 +288,26 @@ def make_train(config: TrainConfig) -> Trainer:
                 key_replay, layouts, jax.random.split(key_reset, num_envs), config.layout_replay
             )
             layouts = layout_replay.started(layouts, done, reset_keys)
+        elif config.stuck_starts:  # the states cut short now, before new episodes replace them
+            key_reset, key_stuck = jax.random.split(key_reset)
+            reset_keys = jax.random.split(key_reset, num_envs)
+            stuck = stuck_starts.remember(carry.stuck, env_state, truncated & ~terminated)
         else:
             reset_keys = jax.random.split(key_reset, num_envs)
         # New episodes are drawn only on ticks where one ends, and only for those environments.
         obs, env_state, info = batch.auto_reset(
             env, reset_keys, done, final_obs, env_state, info, reset_params
         )
+        if config.stuck_starts:
+            obs, env_state, team = stuck_starts.draw(
+                key_stuck,
+                stuck,
+                done,
+                (obs, env_state, info.team),
+                lambda state: env.episode_from(state, reset_params),
+                config.stuck_starts,
+            )
+            info = info.replace(team=team)
 
         # The transition's next input is the state reached, before any auto-reset.
         next_prediction = gsp_prediction(carry.gsp, info.final_team.broadcast)
@@ -362,6 +381,7 @@ def make_train(config: TrainConfig) -> Trainer:
             window=window,
             policy_ema=policy_ema,
             layouts=layouts,
+            stuck=stuck,
         )
         return carry, None
 
