@@ -77,7 +77,7 @@ def study_seed(trainer, seed: int) -> dict:
     env, env_params = trainer.env, trainer.env.check_params(config.env)
     validation = evaluation.layout_keys(evaluation.VALIDATION)
     run_chunk = jax.jit(lambda c: trainer.run_chunk(c, config.chunk_ticks), donate_argnums=0)
-    live = jax.jit(lambda c, keys: trainer.score(trainer.acting(c.replace(chosen=None)), keys))
+    score = jax.jit(trainer.score)
     carry = jax.jit(trainer.init)(jax.random.key(seed))
     snapshots, selection, solved, ticks = [], [], [], []
     start = time.time()
@@ -87,9 +87,10 @@ def study_seed(trainer, seed: int) -> dict:
             carry = jax.jit(lambda c, n=ticks_left: trainer.run_chunk(c, n))(carry)
         else:
             carry = run_chunk(carry)
-        snapshots.append(jax.device_get(trainer.acting(carry.replace(chosen=None)).learner.params))
-        selection.append(float(np.mean(live(carry, trainer.selection_keys).success)))
-        solved.append(np.asarray(live(carry, validation).success))
+        live = trainer.acting(carry.replace(chosen=None))  # the live policy, not the chosen one
+        snapshots.append(jax.device_get(live.learner.params))
+        selection.append(float(np.mean(score(live, trainer.selection_keys).success)))
+        solved.append(np.asarray(score(live, validation).success))
         ticks.append(int(carry.tick))
         print(
             f"seed {seed} tick {ticks[-1]}: selection {selection[-1]:.3f}, validation "
