@@ -122,17 +122,9 @@ class TrainConfig:
         _int_at_least("select_from", self.select_from, 0)
         _int_at_least("select_layouts", self.select_layouts, 1)
         _int_at_least("n_step", self.n_step, 1)
-        if not 0.0 <= self.layout_replay < 1.0:
-            raise ValueError(
-                f"layout_replay={self.layout_replay!r} is out of range; allowed [0, 1) (a "
-                "probability, below 1 so that fresh layouts keep coming)"
-            )
+        _share_of_new_episodes("layout_replay", self.layout_replay)
         _int_at_least("layout_replay_size", self.layout_replay_size, self.num_envs)
-        if not 0.0 <= self.stuck_starts < 1.0:
-            raise ValueError(
-                f"stuck_starts={self.stuck_starts!r} is out of range; allowed [0, 1) (a "
-                "probability, below 1 so that fresh layouts keep coming)"
-            )
+        _share_of_new_episodes("stuck_starts", self.stuck_starts)
         _int_at_least("stuck_starts_size", self.stuck_starts_size, self.num_envs)
         if self.stuck_starts and self.layout_replay:
             raise ValueError(
@@ -192,6 +184,15 @@ def _choice(name, value, allowed):
 def _int_at_least(name, value, low):
     if not isinstance(value, int) or isinstance(value, bool) or value < low:
         raise ValueError(f"{name}={value!r} is out of range; allowed integers >= {low}")
+
+
+def _share_of_new_episodes(name, value):
+    """A probability for new training episodes, below 1 so that fresh layouts keep coming."""
+    if not 0.0 <= value < 1.0:
+        raise ValueError(
+            f"{name}={value!r} is out of range; allowed [0, 1) (a probability, below 1 so "
+            "that fresh layouts keep coming)"
+        )
 
 
 # The fast preset's learner settings, shared by the algorithms of each family.

@@ -71,11 +71,16 @@ def test_a_replayed_episode_starts_exactly_as_the_one_that_timed_out():
     assert carry.env_state.time.tolist() == [3, 3, 3, 3]
 
 
-def test_off_by_default_and_a_bad_probability_is_named():
-    assert fast_config().layout_replay == 0.0
+@pytest.mark.parametrize(
+    "field, carried", [("layout_replay", "layouts"), ("stuck_starts", "stuck")]
+)
+def test_off_by_default_and_a_bad_probability_is_named(field, carried):
+    """Layout replay and stuck starts (tests/jaxswarm/test_stuck_starts.py), the two ways a
+    new training episode may start other than fresh."""
+    assert getattr(fast_config(), field) == 0.0
     trainer = make_train(tiny("dqn", "ic"))
-    assert jax.eval_shape(trainer.init, jax.random.key(0)).layouts is None
-    with pytest.raises(ValueError, match=r"layout_replay=1\.0 is out of range; allowed \[0, 1\)"):
-        fast_config(layout_replay=1.0)
-    with pytest.raises(ValueError, match="layout_replay_size=2 is out of range"):
-        fast_config(num_envs=4, layout_replay_size=2)
+    assert getattr(jax.eval_shape(trainer.init, jax.random.key(0)), carried) is None
+    with pytest.raises(ValueError, match=rf"{field}=1\.0 is out of range; allowed \[0, 1\)"):
+        fast_config(**{field: 1.0})
+    with pytest.raises(ValueError, match=f"{field}_size=2 is out of range"):
+        fast_config(num_envs=4, **{f"{field}_size": 2})

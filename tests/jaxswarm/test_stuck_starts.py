@@ -103,13 +103,7 @@ def test_training_starts_new_episodes_in_the_states_the_old_ones_were_cut_short_
     assert carry.env_state.time.tolist() == [3, 3, 3, 3]
 
 
-def test_off_by_default_and_bad_settings_are_named():
-    assert fast_config().stuck_starts == 0.0
-    trainer = make_train(tiny("dqn", "ic"))
-    assert jax.eval_shape(trainer.init, jax.random.key(0)).stuck is None
-    with pytest.raises(ValueError, match=r"stuck_starts=1\.0 is out of range; allowed \[0, 1\)"):
-        fast_config(stuck_starts=1.0)
-    with pytest.raises(ValueError, match="stuck_starts_size=2 is out of range"):
-        fast_config(num_envs=4, stuck_starts_size=2)
+def test_not_with_layout_replay():
+    # off by default and its range: test_layout_replay.py, with layout replay's
     with pytest.raises(ValueError, match="cannot both be set"):
         fast_config(stuck_starts=0.5, layout_replay=0.5)
