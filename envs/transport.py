@@ -122,6 +122,11 @@ STALL_STEP = 1e-3  # metres
 STALL_TICKS = 100
 
 
+def _stood_still(state, next_state):
+    """() bool: whether the payload moved less than STALL_STEP over the tick."""
+    return geo.safe_norm(next_state.payload_pos - state.payload_pos) < STALL_STEP
+
+
 @struct.dataclass
 class EnvState:
     payload_pos: jax.Array  # (2,) float32, world frame, metres
@@ -283,9 +288,7 @@ class CollectiveTransport:
 
     def new_episode(self, key, params: EnvParams):
         """key -> (obs (N, 31), state, team view): a fresh episode, as a reset step returns it."""
-        state = self._initial_state(key, params)
-        obs, readings = self._observe(state, params)
-        return obs, state, self.team_view(state, params, readings)
+        return self._starting(self._initial_state(key, params), params)
 
     def episode_from(self, state: EnvState, params: EnvParams):
         """state -> (obs, state, team view) of a new episode that starts in `state`'s pose and
@@ -298,6 +301,10 @@ class CollectiveTransport:
             ),
             stall=None if state.stall is None else jnp.zeros_like(state.stall),
         )
+        return self._starting(state, params)
+
+    def _starting(self, state, params):
+        """An episode's first state -> (obs, state, team view), from one ray cast."""
         obs, readings = self._observe(state, params)
         return obs, state, self.team_view(state, params, readings)
 
@@ -597,7 +604,7 @@ class CollectiveTransport:
         """next_state with its stall count (EnvState.stall) carried on, if it has one."""
         if state.stall is None:
             return next_state
-        still = geo.safe_norm(next_state.payload_pos - state.payload_pos) < STALL_STEP
+        still = _stood_still(state, next_state)
         return next_state.replace(stall=jnp.where(still, state.stall + 1, 0))
 
     def _obstacles(self, state, attached, include_failed=True):
@@ -678,6 +685,6 @@ class CollectiveTransport:
             full_speed = params.max_wheel_speed / 100.0 * params.dt  # metres a tick
             push = push * jnp.minimum(geo.safe_norm(displacement) / full_speed, 1.0)
         elif params.push_credit == "unless_still":
-            push = jnp.where(geo.safe_norm(displacement) >= STALL_STEP, push, 0.0)
+            push = jnp.where(_stood_still(state, next_state), 0.0, push)
         mixed = (1.0 - params.push_weight) * progress + params.push_weight * push
         return params.progress_scale * mixed - proximity - params.time_penalty
