@@ -24,7 +24,7 @@ from .losses import (
     q_learning_td_error,
     td_loss,
 )
-from .networks import DQN_HIDDEN, QNetwork
+from .networks import DQN_HIDDEN, QEnsemble, QNetwork
 from .replay import Transition
 
 
@@ -61,6 +61,11 @@ class DQNConfig:
             paper), whose softmax policy replaces both, so it needs ``double`` False.
         munchausen_tau: Munchausen DQN's softmax temperature, in reward units.
         munchausen_floor: Munchausen DQN's lower clip of ``tau * log pi`` (< 0).
+        ensemble: how many Q networks learn side by side (``networks.QEnsemble``; not in the
+            paper). Each is initialised apart and bootstraps from its own target network on
+            the same batches; acting (greedy and exploring) takes the argmax of their mean Q,
+            so a wedge that one network's error prefers must convince the others too. 1 is
+            the paper's single network.
     """
 
     gamma: float = 0.99997
@@ -84,6 +89,7 @@ class DQNConfig:
     munchausen_alpha: float | None = None
     munchausen_tau: float = 0.03
     munchausen_floor: float = -1.0
+    ensemble: int = 1
 
     def __post_init__(self):
         check_range("gamma", self.gamma, 0.0, 1.0, low_open=True)
@@ -117,6 +123,7 @@ class DQNConfig:
                     " DQN bootstraps with its own softmax policy, not Double DQN's choice"
                 )
         check_range("munchausen_tau", self.munchausen_tau, 0.0, float("inf"), low_open=True)
+        check_range("ensemble", self.ensemble, 1, float("inf"), high_open=True)
         check_range("munchausen_floor", self.munchausen_floor, -float("inf"), 0.0, high_open=True)
         if self.max_grad_norm is not None:
             check_range("max_grad_norm", self.max_grad_norm, 0.0, float("inf"), low_open=True)
@@ -138,14 +145,18 @@ def make_optimizer(
     return optax.chain(optax.clip_by_global_norm(max_grad_norm), adam)
 
 
-def q_network(config: DQNConfig, num_actions: int = 9) -> QNetwork:
-    """The Q network `make_dqn` learns with `config` (its widths, LayerNorm and dueling head)."""
-    return QNetwork(
+def q_network(config: DQNConfig, num_actions: int = 9) -> QNetwork | QEnsemble:
+    """The Q network `make_dqn` learns with `config` (its widths, LayerNorm and dueling head):
+    obs (..., D) -> (..., num_actions), or (ensemble, ..., num_actions) for an ensemble."""
+    shape = dict(
         num_actions=num_actions,
         hidden=config.hidden,
         layer_norm=config.layer_norm,
         dueling=config.dueling,
     )
+    if config.ensemble > 1:
+        return QEnsemble(members=config.ensemble, **shape)
+    return QNetwork(**shape)
 
 
 def make_dqn(config: DQNConfig, obs_dim: int, num_actions: int = 9) -> Learner:
@@ -160,6 +171,13 @@ def make_dqn(config: DQNConfig, obs_dim: int, num_actions: int = 9) -> Learner:
         A Learner; actions are int32 (num_actors,).
     """
     network = q_network(config, num_actions)
+    members = config.ensemble
+
+    def acting_q(params, obs: jax.Array) -> jax.Array:
+        """(..., num_actions) the values actions are chosen by: the ensemble's mean."""
+        q_values = network.apply(params, obs)
+        return q_values if members == 1 else jnp.mean(q_values, axis=0)
+
     optimizer = make_optimizer(config.lr, config.max_grad_norm, config.lr_anneal_steps)
     hold_exponent = config.hold_exponent  # None: plain epsilon-greedy
 
@@ -181,7 +199,7 @@ def make_dqn(config: DQNConfig, obs_dim: int, num_actions: int = 9) -> Learner:
         )
 
     def policy(state: LearnerState, obs: jax.Array) -> jax.Array:
-        q_values = network.apply(state.params, obs)
+        q_values = acting_q(state.params, obs)
         return jnp.argmax(q_values, axis=-1).astype(jnp.int32)
 
     def act(
@@ -189,7 +207,7 @@ def make_dqn(config: DQNConfig, obs_dim: int, num_actions: int = 9) -> Learner:
     ) -> tuple[jax.Array, LearnerState]:
         if not explore:
             return policy(state, obs), state
-        q_values = network.apply(state.params, obs)
+        q_values = acting_q(state.params, obs)
         if hold_exponent is None:
             return epsilon_greedy(key, q_values, epsilon(state)), state
         action, hold = held_epsilon_greedy(
@@ -205,14 +223,17 @@ def make_dqn(config: DQNConfig, obs_dim: int, num_actions: int = 9) -> Learner:
     def loss_fn(params, target_params, batch: Transition):
         q_tm1 = network.apply(params, batch.obs)
         q_t = network.apply(target_params, batch.next_obs)
-        discount_t = bootstrap_discount(config.gamma, batch)
+        # (B,), or (members, B) for an ensemble: each member's TD error on the same transitions.
+        per_member = lambda x: jnp.broadcast_to(x, q_tm1.shape[:-1])  # noqa: E731
+        a_tm1, r_t = per_member(batch.action), per_member(batch.reward)
+        discount_t = per_member(bootstrap_discount(config.gamma, batch))
         if config.munchausen_alpha is not None:
             # With n-step returns the bonus is the first action's only: the replay keeps no
             # policy for the actions inside the n steps.
             td = munchausen_q_learning_td_error(
                 q_tm1,
-                batch.action,
-                batch.reward,
+                a_tm1,
+                r_t,
                 discount_t,
                 q_t,
                 network.apply(target_params, batch.obs),
@@ -222,11 +243,9 @@ def make_dqn(config: DQNConfig, obs_dim: int, num_actions: int = 9) -> Learner:
             )
         elif config.double:
             q_t_selector = network.apply(params, batch.next_obs)
-            td = double_q_learning_td_error(
-                q_tm1, batch.action, batch.reward, discount_t, q_t, q_t_selector
-            )
+            td = double_q_learning_td_error(q_tm1, a_tm1, r_t, discount_t, q_t, q_t_selector)
         else:
-            td = q_learning_td_error(q_tm1, batch.action, batch.reward, discount_t, q_t)
+            td = q_learning_td_error(q_tm1, a_tm1, r_t, discount_t, q_t)
         loss = td_loss(td, config.loss)
         return loss, {"q_mean": jnp.mean(q_tm1), "td_abs_mean": jnp.mean(jnp.abs(td))}
 

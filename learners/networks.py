@@ -81,6 +81,30 @@ class QNetwork(nn.Module):
         return value + advantage - advantage.mean(axis=-1, keepdims=True)
 
 
+class QEnsemble(nn.Module):
+    """`members` Q networks of one shape, each with its own params: obs (..., D) -> Q values
+    (members, ..., num_actions). Their params are one tree with a leading members axis, so the
+    learner updates all of them in one program (not in the paper)."""
+
+    members: int
+    num_actions: int
+    hidden: Sequence[int] = DQN_HIDDEN
+    layer_norm: bool = False
+    dueling: bool = False
+
+    @nn.compact
+    def __call__(self, obs: jax.Array) -> jax.Array:
+        stacked = nn.vmap(
+            QNetwork,
+            variable_axes={"params": 0},
+            split_rngs={"params": True},
+            in_axes=None,
+            out_axes=0,
+            axis_size=self.members,
+        )
+        return stacked(self.num_actions, tuple(self.hidden), self.layer_norm, self.dueling)(obs)
+
+
 class Actor(nn.Module):
     """Deterministic policy: obs (..., D) -> action (..., action_dim) in [-bound, bound].
 

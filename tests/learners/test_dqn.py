@@ -235,3 +235,43 @@ def test_target_network_is_a_hard_copy_every_k_updates():
             copied = state.params
         jax.tree.map(np.testing.assert_array_equal, state.target_params, copied)
     assert int(state.step) == 6
+
+
+def test_ensemble_config_validation_names_field():
+    with pytest.raises(ValueError, match="ensemble"):
+        DQNConfig(ensemble=0)
+
+
+@pytest.mark.parametrize("double", [False, True])
+def test_ensemble_members_bootstrap_alone_and_act_on_their_mean(double):
+    # Three members, initialised apart: the update's loss is the mean of each member's own
+    # DQN (or DDQN) loss against its own target net, and the greedy action is the argmax of
+    # the members' mean Q, which here differs from some member's own argmax.
+    config = DQNConfig(hidden=(16,), gamma=0.9, double=double, ensemble=3)
+    state, (obs, action, reward, next_obs), metrics = _update_with_disagreeing_nets(config)
+
+    def member(params, i):
+        """Member i's params, as a lone QNetwork's."""
+        stacked = params["params"]["VmapQNetwork_0"]
+        return {"params": jax.tree.map(lambda x: x[i], stacked)}
+
+    def member_loss(i):
+        q = lambda params, x: QNetwork(num_actions=9, hidden=(16,)).apply(params, x)  # noqa: E731
+        online, target = member(state.params, i), member(state.target_params, i)
+        q_next_target = np.asarray(q(target, next_obs))
+        a_next = np.argmax(q(online, next_obs) if double else q_next_target, axis=-1)
+        target_value = reward + 0.9 * q_next_target[np.arange(64), a_next]
+        return np.mean(np.square(target_value - np.asarray(q(online, obs))[np.arange(64), action]))
+
+    member_losses = [member_loss(i) for i in range(3)]
+    assert np.ptp(member_losses) > 1e-2 * np.mean(member_losses)  # members differ
+    np.testing.assert_allclose(float(metrics["loss"]), np.mean(member_losses), rtol=1e-5)
+
+    learner = make_dqn(config, obs_dim=3)
+    members_q = [
+        np.asarray(QNetwork(num_actions=9, hidden=(16,)).apply(member(state.params, i), obs))
+        for i in range(3)
+    ]
+    greedy = np.asarray(learner.policy(state, obs))
+    np.testing.assert_array_equal(greedy, np.argmax(np.mean(members_q, axis=0), axis=-1))
+    assert np.mean(greedy != np.argmax(members_q[0], axis=-1)) > 0.1
