@@ -142,7 +142,11 @@ def mocap_positions(layout: layouts.Layout, num_cylinders: int, has_gate: bool =
     if not has_gate:
         return cylinders
     half = layouts.ARENA_HEIGHT / 2
-    lo, hi = layout.gate_lo, layout.gate_hi  # piece 0 runs up from the south wall, 1 down
+    # The south piece (running up from the south wall) first, whichever order the layout lists
+    # them in; an empty piece sits at its own wall, so the lower centre is the south one.
+    centre_y = layout.gate_lo[:, 1] + layout.gate_hi[:, 1]
+    order = jnp.where(centre_y[0] > centre_y[1], jnp.array([1, 0]), jnp.array([0, 1]))
+    lo, hi = layout.gate_lo[order], layout.gate_hi[order]
     x = (lo[:, 0] + hi[:, 0]) / 2
     present = jnp.all(hi > lo, axis=-1)
     south_top = jnp.where(present[0], hi[0, 1], -half)

@@ -112,3 +112,15 @@ def test_the_api_is_the_planar_ones(backends):
         make_transport(4, "2", "bullet")
     with pytest.raises(ValueError, match="failures"):
         mjx.check_params(PARAMS.replace(failures=True))
+
+
+def test_the_gate_boxes_do_not_depend_on_the_order_of_the_pieces():
+    from jaxswarm.envs.mjx_physics import mocap_positions
+
+    _, state = CollectiveTransport(4, "gate").reset(jax.random.PRNGKey(3), PARAMS)
+    swapped = state.layout.replace(
+        gate_lo=state.layout.gate_lo[::-1], gate_hi=state.layout.gate_hi[::-1]
+    )
+    np.testing.assert_array_equal(
+        mocap_positions(swapped, 0, True), mocap_positions(state.layout, 0, True)
+    )
