@@ -60,6 +60,11 @@ class TrainConfig:
         stuck in, with `env.stall_limit`; 0: every episode starts fresh, the paper). Scoring
         never does. Not with layout_replay.
       stuck_starts_size: how many such states are kept (a ring).
+      replay_priority: prioritised replay's exponent alpha (jaxswarm.prioritised_replay: each
+        transition drawn in proportion to its last |TD error| ** alpha); 0: uniform draws, the
+        paper. DQN and DDQN only.
+      replay_correction: the importance weights' exponent beta at the start; it rises
+        linearly to 1 at the run's end.
       mirror_augment: each sampled transition is, with probability 1/2, replaced by its mirror
         image (the world reflected in the robot's heading line: `methods.mirror_policy_input`,
         left and right wheels swapped in the action), which the physics, sensors and rewards
@@ -94,6 +99,8 @@ class TrainConfig:
     layout_replay_size: int = 256
     stuck_starts: float = 0.0
     stuck_starts_size: int = 64
+    replay_priority: float = 0.0
+    replay_correction: float = 0.4
     mirror_augment: bool = False
     env: EnvParams = dataclasses.field(default_factory=EnvParams)
     dqn: DQNConfig = dataclasses.field(default_factory=DQNConfig)
@@ -130,6 +137,14 @@ class TrainConfig:
             raise ValueError(
                 f"stuck_starts={self.stuck_starts!r} and layout_replay={self.layout_replay!r} "
                 "cannot both be set: each decides how new training episodes start"
+            )
+        for name in ("replay_priority", "replay_correction"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"{name}={getattr(self, name)!r} is out of range; allowed [0, 1]")
+        if self.replay_priority and self.algo not in DISCRETE_ALGOS:
+            raise ValueError(
+                f"replay_priority={self.replay_priority!r} needs algo in {DISCRETE_ALGOS}, not "
+                f"{self.algo!r}: only DQN's update reports each transition's TD error"
             )
         _choice("mirror_augment", self.mirror_augment, (False, True))
         if self.mirror_augment and self.method not in MIRRORED:

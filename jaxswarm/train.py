@@ -17,7 +17,7 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
-from jaxswarm import evaluation, layout_replay, methods, stuck_starts
+from jaxswarm import evaluation, layout_replay, methods, prioritised_replay, stuck_starts
 from jaxswarm.config import TrainConfig
 from jaxswarm.envs import CollectiveTransport, EnvState, TeamView, batch, discrete_to_wheel_delta
 from jaxswarm.learners import (
@@ -36,6 +36,7 @@ from jaxswarm.learners import (
     replay_sample,
     window_init,
     window_push,
+    written_slots,
 )
 
 
@@ -91,6 +92,8 @@ class TrainCarry:
     layouts: layout_replay.LayoutReplay | None = None
     # the states that earlier episodes were truncated in; None when stuck_starts is 0
     stuck: stuck_starts.StuckStarts | None = None
+    # each replay slot's priority; None when replay_priority is 0 (uniform draws)
+    priorities: prioritised_replay.Priorities | None = None
 
 
 def _zero_stats():
@@ -220,6 +223,9 @@ def make_train(config: TrainConfig) -> Trainer:
             layouts=layout_replay.init(episode_keys, config.layout_replay_size)
             if config.layout_replay
             else None,
+            priorities=prioritised_replay.init(config.learner.buffer_size)
+            if config.replay_priority
+            else None,
             stuck=stuck_starts.init(env_state, config.stuck_starts_size)
             if config.stuck_starts
             else None,
@@ -236,27 +242,46 @@ def make_train(config: TrainConfig) -> Trainer:
 
     def learn(key, carry: TrainCarry):
         """`updates_per_tick` learning iterations of the policy, one of GSP."""
+        # The importance weights' exponent, from replay_correction to 1 over the run.
+        progress = carry.tick.astype(jnp.float32) / max(config.total_ticks, 1)
+        beta = config.replay_correction + (1.0 - config.replay_correction) * progress
 
-        def one_update(learner_state, key):
+        def one_update(state, key):
+            learner_state, priorities = state
             key_sample, key_update = jax.random.split(key)
-            batch = replay_sample(key_sample, carry.replay, batch_size)
+            if config.replay_priority:
+                slots, weights = prioritised_replay.draw(
+                    key_sample, priorities, carry.replay.size, batch_size, beta
+                )
+                batch = jax.tree.map(lambda x: x[slots], carry.replay.data)
+            else:
+                batch = replay_sample(key_sample, carry.replay, batch_size)
             if config.mirror_augment:  # its own key, so that runs without it draw as before
                 batch = methods.mirror_at_random(
                     jax.random.fold_in(key_sample, 1), batch, config.method, config.discrete
                 )
-            learner_state, metrics = learner.update(key_update, learner_state, batch)
+            if config.replay_priority:
+                learner_state, metrics = learner.update(key_update, learner_state, batch, weights)
+                priorities = prioritised_replay.learned(
+                    priorities, slots, metrics["td_abs"], config.replay_priority
+                )
+            else:
+                learner_state, metrics = learner.update(key_update, learner_state, batch)
             # DQN reports "loss", DDPG/TD3 "critic_loss": the TD loss either way.
-            return learner_state, metrics["loss"] if "loss" in metrics else metrics["critic_loss"]
+            loss = metrics["loss"] if "loss" in metrics else metrics["critic_loss"]
+            return (learner_state, priorities), loss
 
         key_updates, key_gsp = jax.random.split(key)
-        learner_state, losses = jax.lax.scan(
-            one_update, carry.learner, jax.random.split(key_updates, config.updates_per_tick)
+        (learner_state, priorities), losses = jax.lax.scan(
+            one_update,
+            (carry.learner, carry.priorities),
+            jax.random.split(key_updates, config.updates_per_tick),
         )
         gsp_state, gsp_loss = carry.gsp, jnp.zeros(())
         if use_gsp:
             gsp_state, gsp_metrics = gsp.update(key_gsp, carry.gsp)
             gsp_loss = gsp_metrics["prediction_mse"]
-        return learner_state, gsp_state, jnp.sum(losses), gsp_loss
+        return learner_state, priorities, gsp_state, jnp.sum(losses), gsp_loss
 
     def tick(carry: TrainCarry, _):
         key, key_act, key_gsp, key_reset, key_learn = jax.random.split(carry.key, 5)
@@ -329,6 +354,10 @@ def make_train(config: TrainConfig) -> Trainer:
         if config.n_step > 1:
             window = window_push(window, transitions, stored, jnp.repeat(done, num_robots))
             transitions, stored = nstep_transition(window, config.learner.gamma)
+        priorities = carry.priorities
+        if config.replay_priority:
+            slots = written_slots(carry.replay, stored)
+            priorities = prioritised_replay.added(priorities, slots, stored)
         replay = replay_add(carry.replay, transitions, stored)
         if use_gsp:
             # The label of the broadcasts before the step is the heading change over it.
@@ -340,13 +369,15 @@ def make_train(config: TrainConfig) -> Trainer:
                 terminated=terminated,
             )
             gsp_state = gsp.add(gsp_state, sample, jnp.ones(num_envs, bool))
-        carry = carry.replace(learner=learner_state, replay=replay, gsp=gsp_state)
+        carry = carry.replace(
+            learner=learner_state, replay=replay, gsp=gsp_state, priorities=priorities
+        )
 
         def skip(key, carry):
-            return carry.learner, carry.gsp, jnp.zeros(()), jnp.zeros(())
+            return carry.learner, carry.priorities, carry.gsp, jnp.zeros(()), jnp.zeros(())
 
         ready = (carry.tick >= config.learning_starts) & (replay.size >= batch_size)
-        learner_state, gsp_state, loss, gsp_loss = jax.lax.cond(
+        learner_state, priorities, gsp_state, loss, gsp_loss = jax.lax.cond(
             ready, learn, skip, key_learn, carry
         )
         learner_state = learner.reset_exploration(learner_state, jnp.repeat(done, num_robots))
@@ -382,6 +413,7 @@ def make_train(config: TrainConfig) -> Trainer:
             policy_ema=policy_ema,
             layouts=layouts,
             stuck=stuck,
+            priorities=priorities,
         )
         return carry, None
 

@@ -27,6 +27,7 @@ from .replay import (
     replay_add,
     replay_init,
     replay_sample,
+    written_slots,
 )
 
 __all__ = [
@@ -70,4 +71,5 @@ __all__ = [
     "td_loss",
     "window_init",
     "window_push",
+    "written_slots",
 ]

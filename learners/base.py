@@ -38,7 +38,9 @@ class Learner(NamedTuple):
         reset_exploration: ``reset_exploration(state, mask (num_actors,) bool) -> state``,
             e.g. resets OU noise of actors whose episode ended.
         update: ``update(key, state, batch: Transition (B, ...)) -> (state, metrics)``,
-            one learning iteration.
+            one learning iteration. DQN's also takes ``weights`` (B,), each transition's
+            loss weight, and then also reports each one's ``td_abs`` (B,): prioritised
+            replay.
         policy: ``policy(state, obs (num_actors, D)) -> action``, greedy and deterministic.
     """
 

@@ -220,7 +220,7 @@ def make_dqn(config: DQNConfig, obs_dim: int, num_actions: int = 9) -> Learner:
             return state
         return state.replace(noise=hold_reset(state.noise, mask))
 
-    def loss_fn(params, target_params, batch: Transition):
+    def loss_fn(params, target_params, batch: Transition, weights):
         q_tm1 = network.apply(params, batch.obs)
         q_t = network.apply(target_params, batch.next_obs)
         # (B,), or (members, B) for an ensemble: each member's TD error on the same transitions.
@@ -246,15 +246,21 @@ def make_dqn(config: DQNConfig, obs_dim: int, num_actions: int = 9) -> Learner:
             td = double_q_learning_td_error(q_tm1, a_tm1, r_t, discount_t, q_t, q_t_selector)
         else:
             td = q_learning_td_error(q_tm1, a_tm1, r_t, discount_t, q_t)
-        loss = td_loss(td, config.loss)
-        return loss, {"q_mean": jnp.mean(q_tm1), "td_abs_mean": jnp.mean(jnp.abs(td))}
+        loss = td_loss(td, config.loss, weights)
+        # (B,) each transition's |TD error| (the members' mean), for prioritised replay.
+        td_abs = jnp.abs(td) if members == 1 else jnp.mean(jnp.abs(td), axis=0)
+        aux = {"q_mean": jnp.mean(q_tm1), "td_abs_mean": jnp.mean(td_abs)}
+        return loss, aux if weights is None else {**aux, "td_abs": td_abs}
 
     def update(
-        key: jax.Array, state: LearnerState, batch: Transition
+        key: jax.Array, state: LearnerState, batch: Transition, weights: jax.Array | None = None
     ) -> tuple[LearnerState, Metrics]:
+        """One learning iteration on `batch` (B, ...). With `weights` (B,) (prioritised
+        replay) each transition's loss is weighted, and the metrics, scalars otherwise, also
+        hold each transition's |TD error| as "td_abs" (B,)."""
         del key  # DQN's update is deterministic given the batch
         (loss, aux), grads = jax.value_and_grad(loss_fn, has_aux=True)(
-            state.params, state.target_params, batch
+            state.params, state.target_params, batch, weights
         )
         updates, opt_state = optimizer.update(grads, state.opt_state, state.params)
         params = optax.apply_updates(state.params, updates)

@@ -119,8 +119,8 @@ def td_error(v_tm1: jax.Array, r_t: jax.Array, discount_t: jax.Array, v_t: jax.A
     return jax.lax.stop_gradient(r_t + discount_t * v_t) - v_tm1
 
 
-def td_loss(td: jax.Array, kind: str = "mse") -> jax.Array:
-    """Mean loss over all TD errors.
+def td_loss(td: jax.Array, kind: str = "mse", weights: jax.Array | None = None) -> jax.Array:
+    """Mean loss over all TD errors, each weighted by `weights` when given.
 
     Conventions follow PyTorch's losses, which the paper's implementation is assumed to use,
     so learning rates carry over: ``"mse"`` is ``mean(td**2)`` (no 1/2 factor, as
@@ -130,18 +130,22 @@ def td_loss(td: jax.Array, kind: str = "mse") -> jax.Array:
     Args:
         td: (...) TD errors.
         kind: one of ``LOSS_KINDS`` (static).
+        weights: None, or weights broadcast against ``td`` (prioritised replay's importance
+            corrections).
 
     Returns:
         () scalar loss.
     """
     if kind == "mse":
-        return jnp.mean(jnp.square(td))
-    if kind == "l1":
-        return jnp.mean(jnp.abs(td))
-    if kind == "huber":
+        each = jnp.square(td)
+    elif kind == "l1":
+        each = jnp.abs(td)
+    elif kind == "huber":
         abs_td = jnp.abs(td)
-        return jnp.mean(jnp.where(abs_td < 1.0, 0.5 * jnp.square(td), abs_td - 0.5))
-    raise ValueError(f"loss kind must be one of {LOSS_KINDS}, got {kind!r}")
+        each = jnp.where(abs_td < 1.0, 0.5 * jnp.square(td), abs_td - 0.5)
+    else:
+        raise ValueError(f"loss kind must be one of {LOSS_KINDS}, got {kind!r}")
+    return jnp.mean(each if weights is None else weights * each)
 
 
 def categorical_projection(

@@ -106,9 +106,7 @@ def replay_add(state: ReplayState, batch: chex.ArrayTree, mask: jax.Array) -> Re
     # With B <= capacity, all written slots in one call are distinct, so the scatter is exact.
     assert num_rows <= state.capacity, f"batch of {num_rows} rows exceeds capacity {state.capacity}"
     mask = mask.astype(bool)
-    offsets = jnp.cumsum(mask.astype(jnp.int32)) - 1  # (B,)
-    slots = (state.insert_pos + offsets) % state.capacity
-    slots = jnp.where(mask, slots, state.capacity)  # out of bounds -> dropped
+    slots = written_slots(state, mask)
     data = jax.tree.map(lambda buf, x: buf.at[slots].set(x, mode="drop"), state.data, batch)
     num_new = jnp.sum(mask, dtype=jnp.int32)
     return state.replace(
@@ -116,6 +114,16 @@ def replay_add(state: ReplayState, batch: chex.ArrayTree, mask: jax.Array) -> Re
         insert_pos=(state.insert_pos + num_new) % state.capacity,
         size=jnp.minimum(state.size + num_new, state.capacity),
     )
+
+
+def written_slots(state: ReplayState, mask: jax.Array) -> jax.Array:
+    """(B,) int32 the slots `replay_add(state, batch, mask)` writes row b to: consecutive from
+    ``insert_pos`` for the masked-in rows, wrapping around; ``capacity`` (out of bounds) for
+    the others."""
+    mask = mask.astype(bool)
+    offsets = jnp.cumsum(mask.astype(jnp.int32)) - 1
+    slots = (state.insert_pos + offsets) % state.capacity
+    return jnp.where(mask, slots, state.capacity)
 
 
 def replay_sample(key: jax.Array, state: ReplayState, batch_size: int) -> chex.ArrayTree:

@@ -275,3 +275,18 @@ def test_ensemble_members_bootstrap_alone_and_act_on_their_mean(double):
     greedy = np.asarray(learner.policy(state, obs))
     np.testing.assert_array_equal(greedy, np.argmax(np.mean(members_q, axis=0), axis=-1))
     assert np.mean(greedy != np.argmax(members_q[0], axis=-1)) > 0.1
+
+
+def test_weighted_update_weights_each_transitions_loss_and_reports_its_td_error():
+    config = DQNConfig(hidden=(16,), gamma=0.9)
+    state, (obs, action, reward, next_obs), plain = _update_with_disagreeing_nets(config)
+    learner = make_dqn(config, obs_dim=3)
+    batch = _transitions(obs, action, reward, next_obs, False)
+    weights = jnp.linspace(0.0, 1.0, 64)
+    _, metrics = jax.jit(learner.update)(jax.random.key(3), state, batch, weights)
+    _, ones = jax.jit(learner.update)(jax.random.key(3), state, batch, jnp.ones(64))
+    td_abs = np.asarray(metrics["td_abs"])
+    assert td_abs.shape == (64,) and "td_abs" not in plain  # scalar metrics without weights
+    np.testing.assert_allclose(float(plain["loss"]), np.mean(td_abs**2), rtol=1e-5)
+    np.testing.assert_allclose(float(ones["loss"]), float(plain["loss"]), rtol=1e-6)
+    np.testing.assert_allclose(float(metrics["loss"]), np.mean(weights * td_abs**2), rtol=1e-5)
