@@ -24,7 +24,7 @@ from .losses import (
     q_learning_td_error,
     td_loss,
 )
-from .networks import DQN_HIDDEN, QEnsemble, QNetwork
+from .networks import DQN_HIDDEN, QNetwork
 from .replay import Transition
 
 
@@ -61,11 +61,11 @@ class DQNConfig:
             paper), whose softmax policy replaces both, so it needs ``double`` False.
         munchausen_tau: Munchausen DQN's softmax temperature, in reward units.
         munchausen_floor: Munchausen DQN's lower clip of ``tau * log pi`` (< 0).
-        ensemble: how many Q networks learn side by side (``networks.QEnsemble``; not in the
-            paper). Each is initialised apart and bootstraps from its own target network on
-            the same batches; acting (greedy and exploring) takes the argmax of their mean Q,
-            so a wedge that one network's error prefers must convince the others too. 1 is
-            the paper's single network.
+        ensemble: how many Q networks learn side by side (``networks.QNetwork``'s
+            ``members``; not in the paper). Each is initialised apart and bootstraps from its
+            own target network on the same batches; acting (greedy and exploring) takes the
+            argmax of their mean Q, so a wedge that one network's error prefers must convince
+            the others too. 1 is the paper's single network.
     """
 
     gamma: float = 0.99997
@@ -145,18 +145,16 @@ def make_optimizer(
     return optax.chain(optax.clip_by_global_norm(max_grad_norm), adam)
 
 
-def q_network(config: DQNConfig, num_actions: int = 9) -> QNetwork | QEnsemble:
-    """The Q network `make_dqn` learns with `config` (its widths, LayerNorm and dueling head):
-    obs (..., D) -> (..., num_actions), or (ensemble, ..., num_actions) for an ensemble."""
-    shape = dict(
+def q_network(config: DQNConfig, num_actions: int = 9) -> QNetwork:
+    """The Q network `make_dqn` learns with `config` (its widths, LayerNorm, dueling head and
+    ensemble): obs (..., D) -> (..., num_actions), or (ensemble, ..., num_actions)."""
+    return QNetwork(
         num_actions=num_actions,
         hidden=config.hidden,
         layer_norm=config.layer_norm,
         dueling=config.dueling,
+        members=config.ensemble,
     )
-    if config.ensemble > 1:
-        return QEnsemble(members=config.ensemble, **shape)
-    return QNetwork(**shape)
 
 
 def make_dqn(config: DQNConfig, obs_dim: int, num_actions: int = 9) -> Learner:

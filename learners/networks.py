@@ -64,45 +64,36 @@ class QNetwork(nn.Module):
     With ``dueling`` (Wang et al. 2016; not in the paper) the last hidden layer feeds two heads,
     a state value V (..., 1) and advantages A (..., num_actions), and Q = V + A - mean(A): every
     update moves V, so the value of a state is learnt from whichever action was taken in it.
+
+    With ``members`` > 1 (not in the paper) it is that many such networks, each with its own
+    params (one tree with a leading members axis): obs (..., D) -> (members, ..., num_actions).
     """
 
     num_actions: int
     hidden: Sequence[int] = DQN_HIDDEN
     layer_norm: bool = False
     dueling: bool = False
+    members: int = 1
 
     @nn.compact
     def __call__(self, obs: jax.Array) -> jax.Array:
+        if self.members > 1:
+            ensemble = nn.vmap(
+                QNetwork,
+                variable_axes={"params": 0},
+                split_rngs={"params": True},
+                in_axes=None,
+                out_axes=0,
+                axis_size=self.members,
+            )
+            shape = (self.num_actions, tuple(self.hidden), self.layer_norm, self.dueling)
+            return ensemble(*shape, name="members")(obs)
         if not self.dueling:
             return MLP(tuple(self.hidden), self.num_actions, layer_norm=self.layer_norm)(obs)
         features = _hidden_layers(obs, self.hidden, self.layer_norm)
         value = nn.Dense(1, name="value")(features)
         advantage = nn.Dense(self.num_actions, name="advantage")(features)
         return value + advantage - advantage.mean(axis=-1, keepdims=True)
-
-
-class QEnsemble(nn.Module):
-    """`members` Q networks of one shape, each with its own params: obs (..., D) -> Q values
-    (members, ..., num_actions). Their params are one tree with a leading members axis, so the
-    learner updates all of them in one program (not in the paper)."""
-
-    members: int
-    num_actions: int
-    hidden: Sequence[int] = DQN_HIDDEN
-    layer_norm: bool = False
-    dueling: bool = False
-
-    @nn.compact
-    def __call__(self, obs: jax.Array) -> jax.Array:
-        stacked = nn.vmap(
-            QNetwork,
-            variable_axes={"params": 0},
-            split_rngs={"params": True},
-            in_axes=None,
-            out_axes=0,
-            axis_size=self.members,
-        )
-        return stacked(self.num_actions, tuple(self.hidden), self.layer_norm, self.dueling)(obs)
 
 
 class Actor(nn.Module):

@@ -252,7 +252,7 @@ def test_ensemble_members_bootstrap_alone_and_act_on_their_mean(double):
 
     def member(params, i):
         """Member i's params, as a lone QNetwork's."""
-        stacked = params["params"]["VmapQNetwork_0"]
+        stacked = params["params"]["members"]
         return {"params": jax.tree.map(lambda x: x[i], stacked)}
 
     def member_loss(i):
