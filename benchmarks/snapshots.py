@@ -53,7 +53,9 @@ def ensemble_policy(config, stacked_params, max_wheel_delta):
 
     def act(obs, team):
         x = methods.policy_input(config.method, obs, team)
-        q_values = jax.vmap(lambda p: network.apply(p, x))(stacked_params).mean(axis=0)
+        q_values = jax.vmap(lambda p: network.apply(p, x))(stacked_params)
+        # (snapshots, [ensemble members,] N, A): every network's vote counts alike
+        q_values = q_values.reshape(-1, *q_values.shape[-2:]).mean(axis=0)
         return discrete_to_wheel_delta(jnp.argmax(q_values, axis=-1), max_wheel_delta)
 
     return act

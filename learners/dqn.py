@@ -123,8 +123,8 @@ class DQNConfig:
                     " DQN bootstraps with its own softmax policy, not Double DQN's choice"
                 )
         check_range("munchausen_tau", self.munchausen_tau, 0.0, float("inf"), low_open=True)
-        check_range("ensemble", self.ensemble, 1, float("inf"), high_open=True)
         check_range("munchausen_floor", self.munchausen_floor, -float("inf"), 0.0, high_open=True)
+        check_range("ensemble", self.ensemble, 1, float("inf"), high_open=True)
         if self.max_grad_norm is not None:
             check_range("max_grad_norm", self.max_grad_norm, 0.0, float("inf"), low_open=True)
 
