@@ -39,7 +39,7 @@ from jaxswarm import evaluation, methods
 from jaxswarm.config import strong_config
 from jaxswarm.envs.transport import discrete_to_wheel_delta
 from jaxswarm.files import write_json_atomically
-from jaxswarm.learners.dqn import q_network
+from jaxswarm.learners.dqn import q_values
 from jaxswarm.run import UsageError, _config_fields, _selection_due
 from jaxswarm.train import make_train
 
@@ -49,14 +49,14 @@ ENSEMBLE_SIZES = (2, 3, 5)
 def ensemble_policy(config, stacked_params, max_wheel_delta):
     """evaluation.Policy: the argmax of the mean of the Q networks whose params are stacked on a
     leading axis (one member: that network's own greedy policy)."""
-    network = q_network(config.learner)
+    network_q = q_values(config.learner)
 
     def act(obs, team):
         x = methods.policy_input(config.method, obs, team)
-        q_values = jax.vmap(lambda p: network.apply(p, x))(stacked_params)
+        q = jax.vmap(lambda p: network_q(p, x))(stacked_params)
         # (snapshots, [ensemble members,] N, A): every network's vote counts alike
-        q_values = q_values.reshape(-1, *q_values.shape[-2:]).mean(axis=0)
-        return discrete_to_wheel_delta(jnp.argmax(q_values, axis=-1), max_wheel_delta)
+        q = q.reshape(-1, *q.shape[-2:]).mean(axis=0)
+        return discrete_to_wheel_delta(jnp.argmax(q, axis=-1), max_wheel_delta)
 
     return act
 

@@ -19,6 +19,7 @@ from .base import (
 from .exploration import epsilon_greedy, held_epsilon_greedy, hold_reset, linear_epsilon
 from .losses import (
     LOSS_KINDS,
+    categorical_q_learning,
     double_q_learning_td_error,
     munchausen_q_learning_td_error,
     q_learning_td_error,
@@ -66,6 +67,13 @@ class DQNConfig:
             own target network on the same batches; acting (greedy and exploring) takes the
             argmax of their mean Q, so a wedge that one network's error prefers must convince
             the others too. 1 is the paper's single network.
+        atoms: 1 for a network that outputs Q (the paper); more for a distributional one (C51,
+            Bellemare et al. 2017; ``networks.QNetwork``'s ``atoms``) over that many returns
+            evenly spaced from ``v_min`` to ``v_max``, trained by cross-entropy to the projected
+            target distribution; acting takes the argmax of the expected returns.
+        v_min: the lowest return of a distributional network's support; targets past either
+            end are clipped. The defaults suit the "push" reward, as TD3's ``critic_v_min``.
+        v_max: the highest return of a distributional network's support.
     """
 
     gamma: float = 0.99997
@@ -90,6 +98,9 @@ class DQNConfig:
     munchausen_tau: float = 0.03
     munchausen_floor: float = -1.0
     ensemble: int = 1
+    atoms: int = 1
+    v_min: float = -150.0
+    v_max: float = 10.0
 
     def __post_init__(self):
         check_range("gamma", self.gamma, 0.0, 1.0, low_open=True)
@@ -125,6 +136,26 @@ class DQNConfig:
         check_range("munchausen_tau", self.munchausen_tau, 0.0, float("inf"), low_open=True)
         check_range("munchausen_floor", self.munchausen_floor, -float("inf"), 0.0, high_open=True)
         check_range("ensemble", self.ensemble, 1, float("inf"), high_open=True)
+        if not isinstance(self.atoms, int) or isinstance(self.atoms, bool) or self.atoms < 1:
+            raise ValueError(
+                f"atoms={self.atoms!r} is out of range; allowed an integer >= 1 (1: the Q "
+                "network of the paper, more: a distribution over that many returns)"
+            )
+        if self.atoms == 2 or not self.v_min < self.v_max:
+            raise ValueError(
+                f"atoms={self.atoms!r}, v_min={self.v_min!r}, v_max={self.v_max!r}: a "
+                "distributional network needs at least 3 atoms and v_min < v_max"
+            )
+        if self.atoms > 1 and self.munchausen_alpha is not None:
+            raise ValueError(
+                f"munchausen_alpha={self.munchausen_alpha!r} needs atoms=1: Munchausen DQN "
+                "bootstraps with a softmax over Q values, not over return distributions"
+            )
+        if self.atoms > 1 and self.loss != "mse":
+            raise ValueError(
+                f"loss={self.loss!r} does not apply with atoms={self.atoms}: a distributional "
+                "network learns by cross-entropy; leave loss at 'mse'"
+            )
         if self.max_grad_norm is not None:
             check_range("max_grad_norm", self.max_grad_norm, 0.0, float("inf"), low_open=True)
 
@@ -146,15 +177,32 @@ def make_optimizer(
 
 
 def q_network(config: DQNConfig, num_actions: int = 9) -> QNetwork:
-    """The Q network `make_dqn` learns with `config` (its widths, LayerNorm, dueling head and
-    ensemble): obs (..., D) -> (..., num_actions), or (ensemble, ..., num_actions)."""
+    """The Q network `make_dqn` learns with `config` (its widths, LayerNorm, dueling head,
+    ensemble and atoms): obs (..., D) -> (..., num_actions), or (ensemble, ..., num_actions),
+    each with a trailing (atoms,) axis of logits for a distributional network."""
     return QNetwork(
         num_actions=num_actions,
         hidden=config.hidden,
         layer_norm=config.layer_norm,
         dueling=config.dueling,
         members=config.ensemble,
+        atoms=config.atoms,
     )
+
+
+def return_support(config: DQNConfig) -> jax.Array:
+    """(atoms,) the returns a distributional network puts its probabilities on."""
+    return jnp.linspace(config.v_min, config.v_max, config.atoms)
+
+
+def q_values(config: DQNConfig, num_actions: int = 9):
+    """(params, obs (..., D)) -> Q values (..., num_actions), or (ensemble, ..., num_actions):
+    the outputs of `q_network`, or a distributional network's expected returns."""
+    network = q_network(config, num_actions)
+    if config.atoms == 1:
+        return network.apply
+    support = return_support(config)
+    return lambda params, obs: jax.nn.softmax(network.apply(params, obs), axis=-1) @ support
 
 
 def make_dqn(config: DQNConfig, obs_dim: int, num_actions: int = 9) -> Learner:
@@ -169,12 +217,14 @@ def make_dqn(config: DQNConfig, obs_dim: int, num_actions: int = 9) -> Learner:
         A Learner; actions are int32 (num_actors,).
     """
     network = q_network(config, num_actions)
+    expected_q = q_values(config, num_actions)
+    support = return_support(config)
     members = config.ensemble
 
     def acting_q(params, obs: jax.Array) -> jax.Array:
         """(..., num_actions) the values actions are chosen by: the ensemble's mean."""
-        q_values = network.apply(params, obs)
-        return q_values if members == 1 else jnp.mean(q_values, axis=0)
+        q = expected_q(params, obs)
+        return q if members == 1 else jnp.mean(q, axis=0)
 
     optimizer = make_optimizer(config.lr, config.max_grad_norm, config.lr_anneal_steps)
     hold_exponent = config.hold_exponent  # None: plain epsilon-greedy
@@ -222,10 +272,17 @@ def make_dqn(config: DQNConfig, obs_dim: int, num_actions: int = 9) -> Learner:
         q_tm1 = network.apply(params, batch.obs)
         q_t = network.apply(target_params, batch.next_obs)
         # (B,), or (members, B) for an ensemble: each member's TD error on the same transitions.
-        per_member = lambda x: jnp.broadcast_to(x, q_tm1.shape[:-1])  # noqa: E731
+        transitions_shape = q_tm1.shape[:-1] if config.atoms == 1 else q_tm1.shape[:-2]
+        per_member = lambda x: jnp.broadcast_to(x, transitions_shape)  # noqa: E731
         a_tm1, r_t = per_member(batch.action), per_member(batch.reward)
         discount_t = per_member(bootstrap_discount(config.gamma, batch))
-        if config.munchausen_alpha is not None:
+        if config.atoms > 1:
+            selector = expected_q(params, batch.next_obs) if config.double else None
+            cross_entropy, td = categorical_q_learning(
+                q_tm1, a_tm1, r_t, discount_t, q_t, support, selector
+            )
+            q_tm1 = jax.nn.softmax(q_tm1, axis=-1) @ support  # for the q_mean metric
+        elif config.munchausen_alpha is not None:
             # With n-step returns the bonus is the first action's only: the replay keeps no
             # policy for the actions inside the n steps.
             td = munchausen_q_learning_td_error(
@@ -244,7 +301,10 @@ def make_dqn(config: DQNConfig, obs_dim: int, num_actions: int = 9) -> Learner:
             td = double_q_learning_td_error(q_tm1, a_tm1, r_t, discount_t, q_t, q_t_selector)
         else:
             td = q_learning_td_error(q_tm1, a_tm1, r_t, discount_t, q_t)
-        loss = td_loss(td, config.loss, weights)
+        if config.atoms > 1:
+            loss = jnp.mean(cross_entropy if weights is None else weights * cross_entropy)
+        else:
+            loss = td_loss(td, config.loss, weights)
         # (B,) each transition's |TD error| (the members' mean), for prioritised replay.
         td_abs = jnp.abs(td) if members == 1 else jnp.mean(jnp.abs(td), axis=0)
         aux = {"q_mean": jnp.mean(q_tm1), "td_abs_mean": jnp.mean(td_abs)}

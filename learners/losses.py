@@ -177,3 +177,42 @@ def categorical_td_loss(logits_tm1: jax.Array, target_probs: jax.Array) -> jax.A
     """Mean cross-entropy of the online distributions (logits (..., K)) to their targets."""
     log_probs = jax.nn.log_softmax(logits_tm1, axis=-1)
     return jnp.mean(-jnp.sum(target_probs * log_probs, axis=-1))
+
+
+def categorical_q_learning(
+    logits_tm1: jax.Array,
+    a_tm1: jax.Array,
+    r_t: jax.Array,
+    discount_t: jax.Array,
+    logits_t: jax.Array,
+    support: jax.Array,
+    q_t_selector: jax.Array | None = None,
+) -> tuple[jax.Array, jax.Array]:
+    """Distributional (C51) Q-learning (Bellemare et al., 2017) for discrete actions.
+
+    The next action is the argmax of the target network's expected returns, or of
+    ``q_t_selector`` (Double DQN's online values); its return distribution, shifted by the
+    reward and discount, is projected on ``support`` and is the target of the taken action's.
+
+    Args:
+        logits_tm1: (..., num_actions, K) online logits at t-1.
+        a_tm1: (...,) int actions taken at t-1.
+        r_t: (...,) rewards.
+        discount_t: (...,) bootstrap discounts.
+        logits_t: (..., num_actions, K) target-network logits at t.
+        support: (K,) evenly spaced returns, increasing.
+        q_t_selector: None, or (..., num_actions) values that choose the next action.
+
+    Returns:
+        (cross-entropy (...,) to minimise, the TD error of the expected returns (...,), with no
+        gradient: for metrics and replay priorities).
+    """
+    probs_t = jax.nn.softmax(logits_t, axis=-1)
+    selector = probs_t @ support if q_t_selector is None else q_t_selector
+    a_t = jnp.argmax(selector, axis=-1)
+    take = lambda x, a: jnp.take_along_axis(x, a[..., None, None], axis=-2)[..., 0, :]  # noqa: E731
+    target = categorical_projection(support, take(probs_t, a_t), r_t, discount_t)
+    log_probs_tm1 = jax.nn.log_softmax(take(logits_tm1, a_tm1.astype(jnp.int32)), axis=-1)
+    cross_entropy = -jnp.sum(target * log_probs_tm1, axis=-1)
+    td = (target - jnp.exp(log_probs_tm1)) @ support
+    return cross_entropy, jax.lax.stop_gradient(td)

@@ -67,6 +67,10 @@ class QNetwork(nn.Module):
 
     With ``members`` > 1 (not in the paper) it is that many such networks, each with its own
     params (one tree with a leading members axis): obs (..., D) -> (members, ..., num_actions).
+
+    With ``atoms`` > 1 (C51, Bellemare et al. 2017; not in the paper) each action's output is
+    the logits of a distribution over that many fixed returns: (..., num_actions, atoms); a
+    dueling network then adds the value's logits to the advantages' as Rainbow does.
     """
 
     num_actions: int
@@ -74,6 +78,7 @@ class QNetwork(nn.Module):
     layer_norm: bool = False
     dueling: bool = False
     members: int = 1
+    atoms: int = 1
 
     @nn.compact
     def __call__(self, obs: jax.Array) -> jax.Array:
@@ -87,13 +92,20 @@ class QNetwork(nn.Module):
                 axis_size=self.members,
             )
             shape = (self.num_actions, tuple(self.hidden), self.layer_norm, self.dueling)
-            return ensemble(*shape, name="members")(obs)
+            return ensemble(*shape, atoms=self.atoms, name="members")(obs)
+
+        def per_action(x):
+            """(..., A * atoms) -> (..., A, atoms); one atom keeps the plain (..., A)."""
+            return x if self.atoms == 1 else x.reshape(*x.shape[:-1], -1, self.atoms)
+
+        width = self.num_actions * self.atoms
         if not self.dueling:
-            return MLP(tuple(self.hidden), self.num_actions, layer_norm=self.layer_norm)(obs)
+            return per_action(MLP(tuple(self.hidden), width, layer_norm=self.layer_norm)(obs))
         features = _hidden_layers(obs, self.hidden, self.layer_norm)
-        value = nn.Dense(1, name="value")(features)
-        advantage = nn.Dense(self.num_actions, name="advantage")(features)
-        return value + advantage - advantage.mean(axis=-1, keepdims=True)
+        value = per_action(nn.Dense(self.atoms, name="value")(features))
+        advantage = per_action(nn.Dense(width, name="advantage")(features))
+        action_axis = -1 if self.atoms == 1 else -2
+        return value + advantage - advantage.mean(axis=action_axis, keepdims=True)
 
 
 class Actor(nn.Module):

@@ -8,7 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxswarm.learners import DQNConfig, QNetwork, Transition, losses, make_dqn
+from jaxswarm.learners import DQNConfig, QNetwork, Transition, dqn, losses, make_dqn
 
 from .fitting import fit
 
@@ -49,6 +49,18 @@ def test_defaults_are_the_papers():
 def test_config_validation_names_field(field, value):
     with pytest.raises(ValueError, match=field):
         DQNConfig(**{field: value})
+
+
+@pytest.mark.parametrize(
+    "fields, message",
+    [(dict(atoms=0), "atoms=0"), (dict(atoms=2), "at least 3 atoms"),
+     (dict(atoms=11, v_min=1.0, v_max=1.0), "v_min < v_max"),
+     (dict(atoms=11, munchausen_alpha=0.9), "needs atoms=1"),
+     (dict(atoms=11, loss="huber"), "loss='huber' does not apply")],
+)  # fmt: skip
+def test_distributional_config_validation_names_field(fields, message):
+    with pytest.raises(ValueError, match=message):
+        DQNConfig(**fields)
 
 
 def test_munchausen_refuses_double_dqn():
@@ -290,3 +302,62 @@ def test_weighted_update_weights_each_transitions_loss_and_reports_its_td_error(
     np.testing.assert_allclose(float(plain["loss"]), np.mean(td_abs**2), rtol=1e-5)
     np.testing.assert_allclose(float(ones["loss"]), float(plain["loss"]), rtol=1e-6)
     np.testing.assert_allclose(float(metrics["loss"]), np.mean(weights * td_abs**2), rtol=1e-5)
+
+
+@pytest.mark.parametrize("double, dueling", [(False, False), (True, True)])
+def test_distributional_probe_chain_gives_expected_returns(double, dueling):
+    # The two-step chain of test_probe_two_step_chain_gives_gamma, learnt as distributions over
+    # 11 returns from -2 to 2: the expected returns are Q(s1, .) = 1 and Q(s0, .) = gamma = 0.5,
+    # and the greedy policy follows the expected return of an action-dependent reward.
+    s0, s1 = jnp.array([1.0, 0.0]), jnp.array([0.0, 1.0])
+    obs = jnp.concatenate([jnp.tile(s0, (9, 1)), jnp.tile(s1, (9, 1))])
+    reward = jnp.concatenate([jnp.zeros(9), jnp.ones(9)])
+    terminated = jnp.concatenate([jnp.zeros(9, bool), jnp.ones(9, bool)])
+    batch = _transitions(obs, jnp.tile(jnp.arange(9), 2), reward, jnp.tile(s1, (18, 1)), terminated)
+    config = dataclasses.replace(
+        SMALL, atoms=11, v_min=-2.0, v_max=2.0, double=double, dueling=dueling
+    )
+    state, metrics = fit(make_dqn(config, obs_dim=2), batch, 800)
+    q = dqn.q_values(config)(state.params, jnp.stack([s0, s1]))
+    assert q.shape == (2, 9)
+    np.testing.assert_allclose(q[1], 1.0, atol=0.05)
+    np.testing.assert_allclose(q[0], 0.5, atol=0.05)
+    assert np.all(np.isfinite(np.asarray(metrics["loss"])))
+
+    # one step, the rewarded action depends on the sign of obs[0]: 2 if positive else 6
+    many = jax.random.normal(jax.random.key(0), (32, 2))
+    many_rep = jnp.repeat(many, 9, axis=0)
+    action = jnp.tile(jnp.arange(9), 32)
+    best = jnp.where(many_rep[:, 0] > 0, 2, 6)
+    bandit = _transitions(many_rep, action, (action == best).astype(jnp.float32), many_rep, True)
+    learner = make_dqn(config, obs_dim=2)
+    state, _ = fit(learner, bandit, 500)
+    test_obs = jnp.array([[1.0, 0.3], [2.0, -1.0], [-1.0, 0.5], [-0.7, -0.2]])
+    np.testing.assert_array_equal(learner.policy(state, test_obs), [2, 2, 6, 6])
+
+
+@pytest.mark.parametrize("double", [False, True])
+def test_distributional_double_dqn_chooses_by_the_online_expected_return(double):
+    # As test_double_dqn_evaluates_the_online_argmax_with_the_target_net, for distributions:
+    # the loss is the cross-entropy to the target net's distribution of the action chosen by
+    # the target's expected returns (DQN) or by the online net's (DDQN), and these differ.
+    config = DQNConfig(hidden=(16,), gamma=0.9, double=double, atoms=21, v_min=-5.0, v_max=5.0)
+    state, (obs, action, reward, next_obs), _ = _update_with_disagreeing_nets(config)
+    # Fresh nets spread their mass almost evenly; sharpened, the next action's choice matters.
+    state = state.replace(target_params=jax.tree.map(lambda x: 4.0 * x, state.target_params))
+    batch = _transitions(obs, action, reward, next_obs, False)
+    _, metrics = jax.jit(make_dqn(config, obs_dim=3).update)(jax.random.key(3), state, batch)
+    net = dqn.q_network(config)
+    support = dqn.return_support(config)
+    online_next = dqn.q_values(config)(state.params, next_obs)
+
+    def loss_with(selector):
+        cross_entropy, _ = losses.categorical_q_learning(
+            net.apply(state.params, obs), action, reward, jnp.full(64, 0.9),
+            net.apply(state.target_params, next_obs), support, selector,
+        )  # fmt: skip
+        return float(jnp.mean(cross_entropy))
+
+    by_target, by_online = loss_with(None), loss_with(online_next)
+    assert abs(by_target - by_online) > 1e-3 * by_target
+    np.testing.assert_allclose(float(metrics["loss"]), by_online if double else by_target, 1e-5)

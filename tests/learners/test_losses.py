@@ -134,3 +134,21 @@ def test_categorical_td_loss_is_least_at_the_target():
     elsewhere = losses.categorical_td_loss(jnp.zeros((1, 3)), target)
     np.testing.assert_allclose(at_target, -jnp.sum(target * jnp.log(target)), rtol=1e-6)
     assert elsewhere > at_target
+
+
+@pytest.mark.parametrize("double", [False, True])
+def test_categorical_q_learning_by_hand(double):
+    # Support [0, 1, 2]; two actions at t. The target net expects 2 from action 0 (all mass on 2)
+    # and 1 from action 1, so it picks 0; Double DQN's selector picks 1 instead.
+    support = jnp.array([0.0, 1.0, 2.0])
+    logits_t = jnp.log(jnp.array([[[1e-9, 1e-9, 1.0], [1e-9, 1.0, 1e-9]]]))  # (1, 2, 3)
+    logits_tm1 = jnp.array([[[0.0, 0.0, 0.0], [1.0, 2.0, 3.0]]])  # the action taken is 1
+    selector = jnp.array([[0.0, 5.0]]) if double else None
+    cross_entropy, td = losses.categorical_q_learning(
+        logits_tm1, jnp.array([1]), jnp.array([0.5]), jnp.array([0.5]), logits_t, support, selector
+    )
+    # 0.5 + 0.5 * 2 = 1.5 splits between 1 and 2; Double: 0.5 + 0.5 * 1 = 1 lands on 1.
+    target = np.array([0.0, 1.0, 0.0]) if double else np.array([0.0, 0.5, 0.5])
+    log_p = np.asarray(jax.nn.log_softmax(logits_tm1[0, 1]))
+    np.testing.assert_allclose(cross_entropy, [-np.sum(target * log_p)], rtol=1e-5)
+    np.testing.assert_allclose(td, [target @ support - np.exp(log_p) @ support], rtol=1e-5)
