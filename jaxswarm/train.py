@@ -34,6 +34,7 @@ from jaxswarm.learners import (
     replay_add,
     replay_init,
     replay_sample,
+    replay_take,
     window_init,
     window_push,
     written_slots,
@@ -253,7 +254,7 @@ def make_train(config: TrainConfig) -> Trainer:
                 slots, weights = prioritised_replay.draw(
                     key_sample, priorities, carry.replay.size, batch_size, beta
                 )
-                batch = jax.tree.map(lambda x: x[slots], carry.replay.data)
+                batch = replay_take(carry.replay, slots)
             else:
                 batch = replay_sample(key_sample, carry.replay, batch_size)
             if config.mirror_augment:  # its own key, so that runs without it draw as before

@@ -27,6 +27,7 @@ from .replay import (
     replay_add,
     replay_init,
     replay_sample,
+    replay_take,
     written_slots,
 )
 
@@ -66,6 +67,7 @@ __all__ = [
     "replay_add",
     "replay_init",
     "replay_sample",
+    "replay_take",
     "td3_config",
     "td_error",
     "td_loss",

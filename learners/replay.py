@@ -141,6 +141,12 @@ def replay_sample(key: jax.Array, state: ReplayState, batch_size: int) -> chex.A
         Pytree of items with leading axis batch_size.
     """
     idx = jax.random.randint(key, (batch_size,), 0, jnp.maximum(state.size, 1))
-    out = jax.tree.map(lambda x: x[idx], state.data)
+    out = replay_take(state, idx)
     chex.assert_tree_shape_prefix(out, (batch_size,))
     return out
+
+
+def replay_take(state: ReplayState, slots: jax.Array) -> chex.ArrayTree:
+    """The items in ``slots`` (B,) int, as a pytree with leading axis B (e.g. the slots that
+    prioritised replay drew)."""
+    return jax.tree.map(lambda x: x[slots], state.data)
