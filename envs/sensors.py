@@ -5,6 +5,7 @@ nearest of walls, cylinders, gate pieces and other robots (gripping or failed).
 """
 
 import jax.numpy as jnp
+import numpy as np
 
 from jaxswarm.envs import geometry as geo
 
@@ -34,7 +35,25 @@ def reading(distance, proximity_range, model):
     return jnp.where(distance <= proximity_range, jnp.clip(value, 0.0, 1.0), 0.0)
 
 
-def ray_distances(robot_pos, robot_heading, layout, has_gate=True):
+def neighbour_cone(num_robots: int) -> float:
+    """Radians: the widest angle from the direction to the payload's centre at which a ray of
+    a robot gripping an evenly spaced ring can still meet another gripping robot (0 alone).
+
+    A ray's line passes through its robot's centre, so it meets a disc of radius r at distance
+    d when it points within asin(r / d) of the disc's centre. The nearest neighbour on a ring
+    of radius R lies pi/2 - pi/N from the direction to the payload (the angle between a chord
+    of the ring and its radius), d = 2 R sin(pi/N) away; farther ones lie nearer that
+    direction. 50.8 degrees for 4 robots, 61 for 5: with 4 or fewer every such ray is one
+    that `payload_facing` zeroes at its default 60 degrees.
+    """
+    if num_robots < 2:
+        return 0.0
+    step = np.pi / num_robots
+    gap = 2 * float(geo.RING_RADIUS) * np.sin(step)
+    return float(np.pi / 2 - step + np.arcsin(float(geo.ROBOT_RADIUS) / gap))
+
+
+def ray_distances(robot_pos, robot_heading, layout, has_gate=True, see_robots=True):
     """Distance along each robot's rays to the nearest wall, obstacle or other robot, metres.
 
     The payload is left out on purpose: a ray more than 56.4 deg from the direction to the
@@ -47,6 +66,8 @@ def ray_distances(robot_pos, robot_heading, layout, has_gate=True):
       robot_heading: (N,) radians.
       layout: the episode's `Layout`.
       has_gate: static; False skips the gate's pieces.
+      see_robots: static; False skips the other robots (for rays that `neighbour_cone` shows
+        cannot meet them).
 
     Returns:
       (N, 24) distances from the body surface (geo.FAR when nothing is hit).
@@ -72,7 +93,7 @@ def ray_distances(robot_pos, robot_heading, layout, has_gate=True):
     # Robot i's k-th neighbour is robot i + k (mod N): N - 1 rolls visit every other robot
     # once and never robot i itself, so no self-mask is needed.
     nearest = jnp.full(dx.shape, geo.FAR)
-    for k in range(1, robot_pos.shape[0]):
+    for k in range(1, robot_pos.shape[0] if see_robots else 1):
         other = jnp.roll(robot_pos, -k, axis=0)
         hit = to_disc(other[:, 0:1], other[:, 1:2], geo.ROBOT_RADIUS)
         nearest = jnp.minimum(nearest, hit)

@@ -50,6 +50,10 @@ OBS_DIM = 7 + sensors.NUM_RAYS
 # Metres of clearance under which `near_contact` counts the aggregate as touching: far above the
 # 1e-7 m by which two roundings of one pose differ, far below a tick's 1 cm of travel.
 CONTACT_MARGIN = 1e-4
+# Radians by which the zeroed cone must pass `sensors.neighbour_cone` for `readings` to skip
+# the other robots: far above float32 rounding of the directions, far below the 9 degrees by
+# which 60 passes the 4 robots' 50.8.
+_CONE_MARGIN = 1e-2
 
 
 @struct.dataclass
@@ -356,19 +360,35 @@ class CollectiveTransport:
         """(N, 24) proximity readings with the payload-facing rays zeroed; `model` (static)
         replaces params.proximity_model."""
         attached = self.attached(state)
-        distance = sensors.ray_distances(
-            state.robot_pos, state.robot_heading, state.layout, self.has_gate
-        )
         model = params.proximity_model if model is None else model
-        value = sensors.reading(distance, params.proximity_range, model)
         facing = sensors.payload_facing(
             state.robot_pos,
             state.robot_heading,
             state.payload_pos,
             params.payload_facing_half_angle,
         )
-        # A failed robot has let go: nothing is "payload-facing" for it, but it senses nothing.
-        return jnp.where(facing | ~attached[:, None], 0.0, value)
+
+        def masked(see_robots):
+            distance = sensors.ray_distances(
+                state.robot_pos, state.robot_heading, state.layout, self.has_gate, see_robots
+            )
+            value = sensors.reading(distance, params.proximity_range, model)
+            # A failed robot has let go: nothing is "payload-facing" for it, but it senses
+            # nothing.
+            return jnp.where(facing | ~attached[:, None], 0.0, value)
+
+        # Without failures every robot grips the ring, and with 4 or fewer robots the rays that
+        # could meet another robot are all payload-facing ones, zeroed anyway: skipping the
+        # robots leaves every reading as it was and saves 3 of the 5 discs a ray is cast at
+        # with 2 cylinders. (As in the contacts, failed robots count only with failures on.)
+        cone = sensors.neighbour_cone(self.num_robots)
+        if params.failures or self.num_robots < 2 or cone >= np.pi / 2:
+            return masked(True)
+        return jax.lax.cond(
+            params.payload_facing_half_angle > cone + _CONE_MARGIN,
+            lambda: masked(False),
+            lambda: masked(True),
+        )
 
     def _observe(self, state, params, readings=None):
         """-> (obs (N, 31), readings (N, 24)); `readings` of this state, when known already."""
