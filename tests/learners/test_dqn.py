@@ -122,17 +122,25 @@ def test_probe_one_step_constant_reward():
     assert float(metrics["loss"][-1]) < 1e-3
 
 
+def _two_step_chain(s0_terminates=False):
+    """s0 --(r=0)--> s1 --(r=1, terminated)--> end, every action from each state: (s0, s1, the
+    18 transitions). With `s0_terminates` the first step ends the episode instead."""
+    s0, s1 = jnp.array([1.0, 0.0]), jnp.array([0.0, 1.0])
+    obs = jnp.concatenate([jnp.tile(s0, (9, 1)), jnp.tile(s1, (9, 1))])
+    reward = jnp.concatenate([jnp.zeros(9), jnp.ones(9)])
+    ends = jnp.concatenate([jnp.full(9, s0_terminates), jnp.ones(9, bool)])
+    return (
+        s0,
+        s1,
+        _transitions(obs, jnp.tile(jnp.arange(9), 2), reward, jnp.tile(s1, (18, 1)), ends),
+    )
+
+
 @pytest.mark.parametrize("double, num_steps", [(False, 1), (True, 2)])
 def test_probe_two_step_chain_gives_gamma(double, num_steps):
     # s0 --(r=0, not terminated)--> s1 --(r=1, terminated)--> end
     # Q(s1, .) = 1 and Q(s0, .) = gamma**num_steps * 1 (num_steps = n of an n-step transition)
-    s0, s1 = jnp.array([1.0, 0.0]), jnp.array([0.0, 1.0])
-    actions = jnp.arange(9)
-    obs = jnp.concatenate([jnp.tile(s0, (9, 1)), jnp.tile(s1, (9, 1))])
-    next_obs = jnp.tile(s1, (18, 1))
-    reward = jnp.concatenate([jnp.zeros(9), jnp.ones(9)])
-    terminated = jnp.concatenate([jnp.zeros(9, bool), jnp.ones(9, bool)])
-    batch = _transitions(obs, jnp.tile(actions, 2), reward, next_obs, terminated)
+    s0, s1, batch = _two_step_chain()
     batch = batch.replace(num_steps=jnp.full(18, num_steps, jnp.int32))
     config = DQNConfig(hidden=(32, 32), lr=3e-3, target_update_every=20, gamma=0.5, double=double)
     learner = make_dqn(config, obs_dim=2)
@@ -146,11 +154,7 @@ def test_probe_two_step_chain_gives_gamma(double, num_steps):
 def test_truncation_bootstraps_but_termination_does_not(terminated, expected):
     # s0 -> s1 with reward 0, where s1 is worth 1 (its own rows end with reward 1). A terminated
     # s0 row is worth 0; a truncated one (terminated=False) bootstraps: gamma * 1 = 0.5.
-    s0, s1 = jnp.array([1.0, 0.0]), jnp.array([0.0, 1.0])
-    obs = jnp.concatenate([jnp.tile(s0, (9, 1)), jnp.tile(s1, (9, 1))])
-    reward = jnp.concatenate([jnp.zeros(9), jnp.ones(9)])
-    ends = jnp.concatenate([jnp.full(9, terminated), jnp.ones(9, bool)])
-    batch = _transitions(obs, jnp.tile(jnp.arange(9), 2), reward, jnp.tile(s1, (18, 1)), ends)
+    s0, _, batch = _two_step_chain(s0_terminates=terminated)
     learner = make_dqn(SMALL, obs_dim=2)
     state, _ = fit(learner, batch, 600)
     np.testing.assert_allclose(_q(SMALL, state, s0[None])[0], expected, atol=0.05)
@@ -309,11 +313,7 @@ def test_distributional_probe_chain_gives_expected_returns(double, dueling):
     # The two-step chain of test_probe_two_step_chain_gives_gamma, learnt as distributions over
     # 11 returns from -2 to 2: the expected returns are Q(s1, .) = 1 and Q(s0, .) = gamma = 0.5,
     # and the greedy policy follows the expected return of an action-dependent reward.
-    s0, s1 = jnp.array([1.0, 0.0]), jnp.array([0.0, 1.0])
-    obs = jnp.concatenate([jnp.tile(s0, (9, 1)), jnp.tile(s1, (9, 1))])
-    reward = jnp.concatenate([jnp.zeros(9), jnp.ones(9)])
-    terminated = jnp.concatenate([jnp.zeros(9, bool), jnp.ones(9, bool)])
-    batch = _transitions(obs, jnp.tile(jnp.arange(9), 2), reward, jnp.tile(s1, (18, 1)), terminated)
+    s0, s1, batch = _two_step_chain()
     config = dataclasses.replace(
         SMALL, atoms=11, v_min=-2.0, v_max=2.0, double=double, dueling=dueling
     )
