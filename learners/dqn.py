@@ -141,7 +141,7 @@ class DQNConfig:
                 f"atoms={self.atoms!r} is out of range; allowed an integer >= 1 (1: the Q "
                 "network of the paper, more: a distribution over that many returns)"
             )
-        if self.atoms == 2 or not self.v_min < self.v_max:
+        if self.atoms > 1 and (self.atoms < 3 or not self.v_min < self.v_max):
             raise ValueError(
                 f"atoms={self.atoms!r}, v_min={self.v_min!r}, v_max={self.v_max!r}: a "
                 "distributional network needs at least 3 atoms and v_min < v_max"
