@@ -27,6 +27,7 @@ from .losses import (
     LOSS_KINDS,
     categorical_projection,
     categorical_td_loss,
+    expected_return,
     td_error,
     td_loss,
 )
@@ -258,11 +259,11 @@ def make_ddpg(
     distributional = config.critic_atoms > 1
     support = jnp.linspace(config.critic_v_min, config.critic_v_max, config.critic_atoms)
 
-    def expected_return(critic_out):
+    def critic_value(critic_out):
         """Q from a critic's output: itself, or a distributional critic's mean return."""
         if not distributional:
             return critic_out
-        return jax.nn.softmax(critic_out, axis=-1) @ support
+        return expected_return(critic_out, support)
 
     def init(key: jax.Array, obs_example: jax.Array, num_actors: int) -> LearnerState:
         assert obs_example.shape == (obs_dim,), f"obs_example {obs_example.shape} != ({obs_dim},)"
@@ -312,9 +313,9 @@ def make_ddpg(
             )
         out_t = critics_apply(target_params["critic"], batch.next_obs, a_t)
         out_tm1 = critics_apply(critic_params, batch.obs, batch.action)
-        q_t_each = expected_return(out_t)  # (num_critics, B)
+        q_t_each = critic_value(out_t)  # (num_critics, B)
         q_t = twin_target(q_t_each)  # (B,)
-        q_tm1 = expected_return(out_tm1)  # (num_critics, B)
+        q_tm1 = critic_value(out_tm1)  # (num_critics, B)
         discount_t = bootstrap_discount(config.gamma, batch)
         td = td_error(q_tm1, batch.reward, discount_t, q_t)  # (num_critics, B)
         if distributional:
@@ -334,7 +335,7 @@ def make_ddpg(
         u = actor_preactivation.apply(actor_params, batch.obs)  # (B, A)
         a = jnp.tanh(u) * action_bound
         q0 = critic.apply(jax.tree.map(lambda x: x[0], critic_params), batch.obs, a)
-        loss = -jnp.mean(expected_return(q0))
+        loss = -jnp.mean(critic_value(q0))
         if config.actor_preactivation_penalty:  # a Python float: 0 adds nothing to the program
             margin = config.actor_preactivation_margin
             excess = jnp.maximum(jnp.abs(u) - margin, 0.0) if margin else u

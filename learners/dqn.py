@@ -21,6 +21,7 @@ from .losses import (
     LOSS_KINDS,
     categorical_q_learning,
     double_q_learning_td_error,
+    expected_return,
     munchausen_q_learning_td_error,
     q_learning_td_error,
     td_loss,
@@ -202,7 +203,7 @@ def q_values(config: DQNConfig, num_actions: int = 9):
     if config.atoms == 1:
         return network.apply
     support = return_support(config)
-    return lambda params, obs: jax.nn.softmax(network.apply(params, obs), axis=-1) @ support
+    return lambda params, obs: expected_return(network.apply(params, obs), support)
 
 
 def make_dqn(config: DQNConfig, obs_dim: int, num_actions: int = 9) -> Learner:
@@ -281,7 +282,7 @@ def make_dqn(config: DQNConfig, obs_dim: int, num_actions: int = 9) -> Learner:
             cross_entropy, td = categorical_q_learning(
                 q_tm1, a_tm1, r_t, discount_t, q_t, support, selector
             )
-            q_tm1 = jax.nn.softmax(q_tm1, axis=-1) @ support  # for the q_mean metric
+            q_tm1 = expected_return(q_tm1, support)  # for the q_mean metric
         elif config.munchausen_alpha is not None:
             # With n-step returns the bonus is the first action's only: the replay keeps no
             # policy for the actions inside the n steps.

@@ -179,6 +179,11 @@ def categorical_td_loss(logits_tm1: jax.Array, target_probs: jax.Array) -> jax.A
     return jnp.mean(-jnp.sum(target_probs * log_probs, axis=-1))
 
 
+def expected_return(logits: jax.Array, support: jax.Array) -> jax.Array:
+    """(..., K) logits of distributions on ``support`` (K,) -> (...,) their mean returns."""
+    return jax.nn.softmax(logits, axis=-1) @ support
+
+
 def categorical_q_learning(
     logits_tm1: jax.Array,
     a_tm1: jax.Array,
