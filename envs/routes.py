@@ -9,6 +9,8 @@ round every cylinder at once, on polygons (within 8% of the arcs, with steps of 
 centimetre), and costs a visibility graph a tick.
 """
 
+from typing import NamedTuple
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -117,6 +119,13 @@ def _segment_depth(start, end, centres):
     return geo.safe_norm(centres - closest)
 
 
+class RouteGraph(NamedTuple):
+    """A layout's visibility graph for `shortest_path` (`cylinder_graph`)."""
+
+    corners: jax.Array  # (C * corners, 2) float32, polygon corners round the clearance discs
+    to_goal: jax.Array  # (C * corners,) float32, shortest length on to the goal; inf if none
+
+
 def cylinder_graph(goal, cylinders, clearance=PAYLOAD_CLEARANCE, corners=POLYGON_CORNERS):
     """The corners of a polygon round every cylinder's clearance disc, and from each corner the
     length of the shortest path to `goal` along corners that see each other.
@@ -127,8 +136,7 @@ def cylinder_graph(goal, cylinders, clearance=PAYLOAD_CLEARANCE, corners=POLYGON
     nothing changes. It depends on the layout alone, not on where the payload is.
 
     Returns:
-      corners (C * corners, 2), and to_goal (C * corners,): inf for a corner that cannot reach
-      the goal (or does not count).
+      a RouteGraph: to_goal is inf for a corner that cannot reach the goal (or does not count).
     """
     angles = 2 * jnp.pi * jnp.arange(corners) / corners
     rim = clearance / jnp.cos(jnp.pi / corners)
@@ -156,7 +164,7 @@ def cylinder_graph(goal, cylinders, clearance=PAYLOAD_CLEARANCE, corners=POLYGON
         return relaxed, jnp.any(relaxed < distance)
 
     to_goal, _ = jax.lax.while_loop(lambda carry: carry[1], relax, (to_goal, jnp.array(True)))
-    return nodes, to_goal
+    return RouteGraph(nodes, to_goal)
 
 
 def shortest_path(
@@ -179,7 +187,8 @@ def shortest_path(
     no deeper into that disc. If it sees no corner at all (only where discs overlap, which the
     payload does not reach), the straight distance stands in.
 
-    `graph`: cylinder_graph(goal, cylinders), when the caller reuses it for several positions.
+    `graph`: cylinder_graph(goal, cylinders), when the caller has it already (the environment
+    draws it with the layout: it costs several times a whole tick).
     gate_lo, gate_hi (2, 2), or None for no gate: never shorter than the gate's own route.
     """
     if graph is None:

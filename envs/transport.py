@@ -144,6 +144,10 @@ class EnvState:
     # () int32, ticks in a row the payload moved less than STALL_STEP; only with stall_input or
     # stall_limit (None otherwise, so that states and checkpoints without it keep their leaves).
     stall: jax.Array | None = None
+    # routes.cylinder_graph of the layout and goal, drawn with the layout (it costs several
+    # ticks): only with progress_route="shortest_path", None otherwise, as `stall`. A state whose
+    # layout is replaced by hand must drop it (route_graph=None: then each tick draws it).
+    route_graph: routes.RouteGraph | None = None
 
 
 @struct.dataclass
@@ -196,6 +200,21 @@ def mirror_observation(obs):
 def mirror_discrete_action(action):
     """(...,) int in [0, 9) -> the action with its left and right wheel changes swapped."""
     return (3 * (action % 3) + action // 3).astype(action.dtype)
+
+
+def _route_graph(params, cylinders) -> routes.RouteGraph | None:
+    """The visibility graph `shortest_path` routes along, for a state's layout (None unless
+    params.progress_route is "shortest_path")."""
+    if params.progress_route != "shortest_path":
+        return None
+    return routes.cylinder_graph(jnp.asarray(params.goal, jnp.float32), cylinders)
+
+
+def _observed_model(params) -> str:
+    """The proximity model of the readings in the observation (params.observed_proximity)."""
+    if params.observed_proximity == "sensor":
+        return params.proximity_model
+    return params.observed_proximity
 
 
 def _check_choice(name, value, allowed):
@@ -347,6 +366,7 @@ class CollectiveTransport:
             layout=layouts.Layout(cylinders=cylinders, gate_lo=gate_lo, gate_hi=gate_hi),
             time=jnp.zeros((), jnp.int32),
             stall=jnp.zeros((), jnp.int32) if params.counts_stall else None,
+            route_graph=_route_graph(params, cylinders),
         )
 
     # ----------------------------------------------------------------------------------------
@@ -359,8 +379,17 @@ class CollectiveTransport:
     def readings(self, state: EnvState, params: EnvParams, model: str | None = None) -> jax.Array:
         """(N, 24) proximity readings with the payload-facing rays zeroed; `model` (static)
         replaces params.proximity_model."""
-        attached = self.attached(state)
         model = params.proximity_model if model is None else model
+        return self._sensed(state, params, (model,))[0]
+
+    def _sensed(self, state: EnvState, params: EnvParams, models=None) -> tuple:
+        """The readings of one ray cast in each of `models` (static; by default the sensor's
+        own, params.proximity_model, then the observation's, params.observed_proximity): a
+        tuple of (N, 24) arrays, payload-facing rays zeroed."""
+        if models is None:
+            _check_choice("observed_proximity", params.observed_proximity, OBSERVED_PROXIMITIES)
+            models = (params.proximity_model, _observed_model(params))
+        attached = self.attached(state)
         facing = sensors.payload_facing(
             state.robot_pos,
             state.robot_heading,
@@ -372,10 +401,16 @@ class CollectiveTransport:
             distance = sensors.ray_distances(
                 state.robot_pos, state.robot_heading, state.layout, self.has_gate, see_robots
             )
-            value = sensors.reading(distance, params.proximity_range, model)
             # A failed robot has let go: nothing is "payload-facing" for it, but it senses
             # nothing.
-            return jnp.where(facing | ~attached[:, None], 0.0, value)
+            hidden = facing | ~attached[:, None]
+            values = {
+                model: jnp.where(
+                    hidden, 0.0, sensors.reading(distance, params.proximity_range, model)
+                )
+                for model in dict.fromkeys(models)
+            }
+            return tuple(values[model] for model in models)
 
         # Without failures every robot grips the ring, and with 4 or fewer robots the rays that
         # could meet another robot are all payload-facing ones, zeroed anyway: skipping the
@@ -390,13 +425,10 @@ class CollectiveTransport:
             lambda: masked(True),
         )
 
-    def _observe(self, state, params, readings=None):
-        """-> (obs (N, 31), readings (N, 24)); `readings` of this state, when known already."""
-        readings = self.readings(state, params) if readings is None else readings
-        _check_choice("observed_proximity", params.observed_proximity, OBSERVED_PROXIMITIES)
-        seen = readings
-        if params.observed_proximity != "sensor":
-            seen = self.readings(state, params, model=params.observed_proximity)
+    def _observe(self, state, params, sensed=None):
+        """-> (obs (N, 31), readings (N, 24)); `sensed`: `_sensed(state, params)`, when known
+        already."""
+        readings, seen = self._sensed(state, params) if sensed is None else sensed
         goal = jnp.asarray(params.goal, jnp.float32)
         heading = state.robot_heading
         to_goal = geo.rotate(goal - state.robot_pos, -heading) / POSITION_SCALE
@@ -474,7 +506,7 @@ class CollectiveTransport:
                 "stall_limit > 0 needs a state reset with it (its `stall` count is None)"
             )
         if params.action_repeat == 1:
-            next_state, reward, terminated, heading_change, attached, readings = self._tick(
+            next_state, reward, terminated, heading_change, attached, sensed = self._tick(
                 state, action, params, moved
             )
         else:
@@ -499,8 +531,8 @@ class CollectiveTransport:
             (next_state, reward, terminated, heading_change), _ = jax.lax.scan(
                 tick, start, None, length=params.action_repeat
             )
-            attached, readings = self.attached(state), None
-        obs, readings = self._observe(next_state, params, readings)
+            attached, sensed = self.attached(state), None
+        obs, readings = self._observe(next_state, params, sensed)
         out_of_time = next_state.time >= params.max_steps
         if params.stall_limit:
             out_of_time = out_of_time | (next_state.stall >= params.stall_limit)
@@ -518,17 +550,18 @@ class CollectiveTransport:
 
     def _tick(self, state, action, params, moved=None):
         """One physics tick: -> (state, reward (N,), terminated, heading change, attached,
-        the state's readings). moved: `_move`'s result, when known already."""
+        the state's `_sensed` readings). moved: `_move`'s result, when known already."""
         if moved is None:
             moved = self._move(state, action, params)
         next_state, heading_change, attached = moved
-        readings = self.readings(next_state, params)
+        sensed = self._sensed(next_state, params)
+        readings = sensed[0]
         goal = jnp.asarray(params.goal, jnp.float32)
         terminated = geo.norm(next_state.payload_pos - goal) < params.goal_radius
         # With a reward that is positive while moving, arriving ends the income: the bonus makes
         # arriving worth more than circling (0 in the paper, whose reward is negative every tick).
         reward = self._reward(state, next_state, readings, params) + params.goal_bonus * terminated
-        return next_state, reward, terminated, heading_change, attached, readings
+        return next_state, reward, terminated, heading_change, attached, sensed
 
     def _wheels(self, state, action, params):
         """Applies the wheel changes: -> (attached (N,), wheels (N, 2) cm/s, forward speed (N,)
@@ -650,7 +683,7 @@ class CollectiveTransport:
     def _route(self, pos, goal, layout, params, graph=None):
         """(the unit direction the payload should head in (2,), how far it still has to go ())
         along params.progress_route, for the "progress" and "push" rewards. `graph`: the
-        layout's routes.cylinder_graph, computed once for both ends of a tick."""
+        layout's routes.cylinder_graph (EnvState.route_graph), for both ends of a tick."""
         _check_choice("progress_route", params.progress_route, PROGRESS_ROUTES)
         gate = (layout.gate_lo, layout.gate_hi) if self.has_gate else (None, None)
         if params.progress_route == "around_obstacles":
@@ -690,7 +723,9 @@ class CollectiveTransport:
             return -2.0 + direction_term - proximity
         graph = None
         if params.progress_route == "shortest_path":
-            graph = routes.cylinder_graph(goal, state.layout.cylinders)
+            graph = state.route_graph
+            if graph is None:  # a state reset with another route, or built by hand
+                graph = routes.cylinder_graph(goal, state.layout.cylinders)
         direction, distance = self._route(state.payload_pos, goal, state.layout, params, graph)
         _, next_distance = self._route(next_state.payload_pos, goal, state.layout, params, graph)
         progress = distance - next_distance

@@ -1,10 +1,11 @@
 """The "push" reward that the fast preset and every grid cell train with, checked by hand."""
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxswarm.envs import CollectiveTransport
+from jaxswarm.envs import CollectiveTransport, routes
 from jaxswarm.envs.transport import STALL_STEP
 
 NUM_ROBOTS = 4
@@ -173,6 +174,29 @@ def test_shortest_path_route_calls_pushing_into_a_dead_end_a_loss():
     a = step(state, zero, straight)[2]
     b = step(state, zero, shortest)[2]
     np.testing.assert_allclose(a, b, atol=1e-5)
+
+
+def test_shortest_path_graph_is_drawn_with_the_layout_and_pays_as_one_drawn_each_tick():
+    """The reset draws the layout's visibility graph once (EnvState.route_graph); a tick's
+    reward along it is the one that drawing it afresh (route_graph=None) gives."""
+    env = CollectiveTransport(num_robots=NUM_ROBOTS, obstacles="4")
+    shortest = env.default_params.replace(reward="push", progress_route="shortest_path")
+    keys = jax.random.split(jax.random.key(5), 8)
+    _, states = jax.vmap(env.reset, in_axes=(0, None))(keys, shortest)
+    goal = jnp.asarray(shortest.goal, jnp.float32)
+    drawn = jax.vmap(lambda c: routes.cylinder_graph(goal, c))(states.layout.cylinders)
+    np.testing.assert_array_equal(states.route_graph.corners, drawn.corners)
+    np.testing.assert_allclose(states.route_graph.to_goal, drawn.to_goal, rtol=1e-6)
+    assert np.isfinite(np.asarray(drawn.to_goal)).any()
+    # Other routes draw none, so their states keep the leaves they had.
+    assert env.reset(keys[0], env.default_params)[1].route_graph is None
+
+    step = jax.vmap(env.step_no_reset, in_axes=(0, 0, None))
+    action = jnp.full((len(keys), NUM_ROBOTS, 2), 0.3)
+    cached = step(states, action, shortest)[2]
+    fresh = step(states.replace(route_graph=None), action, shortest)[2]
+    np.testing.assert_allclose(cached, fresh, atol=1e-4)
+    assert np.abs(np.asarray(cached)).max() > 1e-3
 
 
 def _pressing_and_free(env, step, params):
