@@ -75,11 +75,11 @@ def _save_archive(directory: str, step: int, data: dict) -> None:
         os.fsync(f.fileno())
     fault_point("checkpoint:archive")
     os.replace(partial, step_dir)
-    for old in _steps(directory)[KEEP:]:
+    for old in steps(directory)[KEEP:]:
         shutil.rmtree(os.path.join(directory, str(old)), ignore_errors=True)
 
 
-def _steps(directory: str) -> list[int]:
+def steps(directory: str) -> list[int]:
     """Finished steps (orbax's or archives), newest first."""
     names = os.listdir(directory) if os.path.isdir(directory) else []
     return sorted((int(n) for n in names if n.isdigit()), reverse=True)
@@ -148,12 +148,12 @@ def restore(directory: str, template, report=None):
         raise FileNotFoundError(f"no checkpoint folder {directory}")
     manager = None
     try:
-        steps = _steps(directory)
-        if not steps:
+        found = steps(directory)
+        if not found:
             raise FileNotFoundError(f"no checkpoint in {directory}")
-        checked = any(os.path.exists(os.path.join(directory, str(s), DIGESTS)) for s in steps)
+        checked = any(os.path.exists(os.path.join(directory, str(s), DIGESTS)) for s in found)
         problems = []
-        for step in steps:
+        for step in found:
             problem = damage(os.path.join(directory, str(step))) if checked else None
             if problem is None:
                 try:

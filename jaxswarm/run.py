@@ -480,6 +480,14 @@ def run_training(args, out):
         except (OSError, KeyError, ValueError, TypeError) as error:
             raise UsageError(f"--resume: cannot read {config_path}: {error}") from None
     else:
+        earlier = checkpoint.steps(os.path.join(out, "checkpoints"))
+        if earlier:
+            # Training afresh beside them would overwrite the run's config and metrics while
+            # its checkpoints stay newer than any this run writes.
+            raise UsageError(
+                f"--out {out} holds an earlier run's checkpoints (the newest at tick "
+                f"{earlier[0]}); continue it with --resume, or give another --out"
+            )
         config = make_config(args)
         num_seeds, first_seed = args.seeds, args.seed
         files.write_json_atomically(

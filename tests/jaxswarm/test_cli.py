@@ -64,6 +64,18 @@ def test_resume_refuses_a_flag_that_would_change_the_run(tmp_path, capsys):
     assert "--steps, --set would change it" in err and len(err.splitlines()) == 1
 
 
+def test_a_fresh_run_into_an_earlier_runs_folder_exits_2_and_leaves_it_alone(tmp_path, capsys):
+    out = tmp_path / "run"
+    (out / "checkpoints" / "6000").mkdir(parents=True)
+    (out / "checkpoints" / "60000").mkdir()
+    (out / "config.json").write_text('{"earlier": true}')
+    assert main(["--out", str(out), "--steps", "800"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "tick 60000" in err and "--resume" in err and len(err.splitlines()) == 1
+    assert (out / "config.json").read_text() == '{"earlier": true}'
+    assert sorted(os.listdir(out)) == ["checkpoints", "config.json"]
+
+
 @pytest.mark.parametrize("every_s", ["0", "1e6"])
 def test_a_non_finite_loss_stops_the_run_naming_the_tick_and_keeping_the_checkpoint(
     tmp_path, capsys, every_s
