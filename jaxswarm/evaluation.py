@@ -111,8 +111,10 @@ class EpisodeResult:
 
 def scoring_params(params: EnvParams) -> EnvParams:
     """The params a score plays with: a training run's stall cut (EnvParams.stall_limit) never
-    shortens a scored episode, whose only limit is the time limit."""
-    return params.replace(stall_limit=0)
+    shortens a scored episode, whose only limit is the time limit. A score reads no reward, so
+    the reward's route is the straight one: the shortest path's would draw its graph with every
+    layout (EnvState.route_graph), on most ticks of a scoring, for nothing."""
+    return params.replace(stall_limit=0, progress_route="straight")
 
 
 def run_episode(

@@ -86,3 +86,19 @@ def test_the_queue_of_outcomes_gives_evaluate_s_success_and_length_for_every_lay
     np.testing.assert_array_equal(part.success[:6], full.success[:6])
     np.testing.assert_array_equal(part.length[:6], full.length[:6])
     assert not np.any(part.success[6:]) and not np.any(part.length[6:])
+
+
+def test_a_score_plays_without_the_stall_cut_and_draws_no_route_graph():
+    """Scoring reads no reward: the shortest path's graph, drawn with every layout, would cost a
+    scoring several times its ticks, so the score plays with the straight route."""
+    import jax
+
+    from jaxswarm import evaluation
+    from jaxswarm.envs import CollectiveTransport
+
+    env = CollectiveTransport(num_robots=4, obstacles="4")
+    trained = env.default_params.replace(stall_limit=200, progress_route="shortest_path")
+    scored = evaluation.scoring_params(trained)
+    assert scored.stall_limit == 0 and scored.progress_route == "straight"
+    assert env.reset(jax.random.key(0), scored)[1].route_graph is None
+    assert scored.replace(stall_limit=200, progress_route="shortest_path") == trained
