@@ -149,6 +149,11 @@ def _levers_of(config):
     if "lr" in q_learning:
         mantissa, exponent = f"{q_learning['lr']:.0e}".split("e")
         words.append(f"a learning rate of {mantissa}e{int(exponent)}")
+    env = config.get("env", {})
+    if env.get("progress_route") == "shortest_path":
+        words.append("progress measured along the shortest path round the obstacles")
+    if env.get("observed_proximity", "sensor") != "sensor":
+        words.append(f"{env['observed_proximity']} ray readings for the policy")
     if config.get("policy_ema_tau"):
         words.append("a Polyak-averaged greedy policy")
     if config.get("select_every"):

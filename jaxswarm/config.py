@@ -268,8 +268,10 @@ def strong_config(**fields) -> TrainConfig:
     constant learning rates for TD3 (it is still learning when its shorter grid budget ends),
     a hinge on TD3's pre-tanh actions past 3 (an actor pinned at the wheel bound hears almost
     nothing from its critic; the hinge pulls it back and leaves any other actor alone),
-    progress towards the gate's opening rather than straight at the goal while the gate is in
-    the way (a training reward only; without a gate nothing changes), and the run's result is
+    progress along the shortest path round every cylinder and through the gate's opening rather
+    than straight at the goal (a training reward only: a gap between cylinders too narrow for
+    the payload is no way through), linear ray readings in the policy's observation (a cylinder
+    seen from 2 m, not 0.3; the reward keeps the ARGoS readings), and the run's result is
     its best greedy policy on 200 selection layouts, scored every 3 chunks, not its last
     iterate (TD3's greedy policy can collapse in the last 2000 ticks).
     """
@@ -289,7 +291,8 @@ def strong_config(**fields) -> TrainConfig:
             # the actor hinge: pulls back only actions within 0.5% of the wheel bound
             "td3.actor_preactivation_penalty": 1e-3,
             "td3.actor_preactivation_margin": 3.0,
-            "env.progress_route": "gate_opening",
+            "env.progress_route": "shortest_path",
+            "env.observed_proximity": "linear",
         },
     )
     return override(base, fields) if fields else base

@@ -120,6 +120,20 @@ EIGHT_ROBOTS_EVERY_OTHER_CHUNK_WHY = (
     "layouts), so the plan scores every chunk of the second half instead"
 )
 
+# The strong preset's cells from before it measured progress along the shortest path round the
+# cylinders and showed the policy linear readings (2026-12-24); the grid moves each here as it
+# retrains it.
+STRAIGHT_ROUTE = os.path.join("benchmarks", "results", "paper_strong_straight_route")
+STRAIGHT_ROUTE_WHY = (
+    "trained with the strong preset while its progress and push went straight at the goal past "
+    "every cylinder (through the gate's opening only) and the policy saw the ARGoS readings; "
+    "along the shortest path round the cylinders, with linear readings for the policy, DQN-IC "
+    "on 4 cylinders rose 1.75 points over ten seeds on the validation layouts and the 2-cylinder "
+    'cells checked rose too (benchmarks/README.md, "Learning levers"), so the strong preset now '
+    "trains so (`env.progress_route`, `env.observed_proximity`, docs/FIDELITY.md) and the grid "
+    "reruns them"
+)
+
 
 @dataclasses.dataclass(frozen=True)
 class Stage:
@@ -166,6 +180,12 @@ STRONG_HISTORY = (
         "strong, 8 robots selected every other chunk (5 seeds)",
         "8 robots selected every other chunk",
         EIGHT_ROBOTS_EVERY_OTHER_CHUNK_WHY,
+    ),
+    Stage(
+        STRAIGHT_ROUTE,
+        "strong, straight route (5 seeds)",
+        "Straight route",
+        STRAIGHT_ROUTE_WHY,
     ),
 )
 
