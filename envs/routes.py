@@ -6,7 +6,8 @@ as much for pushing into it as for going round. `gate_waypoint` and `around_obst
 bounds of the true shortest path for the aggregate's bounding disc, cheap enough for every tick
 and continuous in the position, so that the reward has no jumps to exploit. `shortest_path` goes
 round every cylinder at once, on polygons (within 8% of the arcs, with steps of about a
-centimetre), and costs a visibility graph a tick.
+centimetre), along a visibility graph of the layout (`cylinder_graph`, which costs several
+ticks: the environment draws it once with the layout, `EnvState.route_graph`).
 """
 
 from typing import NamedTuple
