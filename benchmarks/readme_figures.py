@@ -70,6 +70,8 @@ _OBSTACLE_WORDS = {"0": "no obstacles", "2": "2 cylinders", "4": "4 cylinders", 
 # grid cell (GSP, 2 cylinders) and the default run before it, with the same seeds.
 DEFAULT_ALGO = "ddqn"
 DEFAULT_VALIDATION = ("strong-ddqn-gsp-2-cell", "strong-dqn-gsp-2-rerun-1223")
+# The same two with the shortest path's progress and linear readings (the preset since 2026-12-24).
+DEFAULT_VALIDATION_NOW = ("strong-ddqn-gsp-2-shortest-linear", "strong-dqn-gsp-2-shortest-linear")
 _COUNT_WORDS = {1: "one", 2: "two", 3: "three", 4: "four", 5: "five"}
 
 
@@ -232,27 +234,40 @@ def _why_default_block(strong, levers):
             f"{_min_s(r['train_wall_s'])} for the {_count(r)} seeds, `{r['name']}`)"
         )
 
+    def paired(mine, theirs):
+        return [
+            100 * (a - b)
+            for a, b in zip(mine["per_seed"].values(), theirs["per_seed"].values(), strict=True)
+        ]
+
     mine, theirs = chosen["validation"], against["validation"]
-    paired = [
-        100 * (a - b)
-        for a, b in zip(mine["per_seed"].values(), theirs["per_seed"].values(), strict=True)
-    ]
-    ahead = sum(d > 0 for d in paired)
+    differences = paired(mine, theirs)
+    ahead = sum(d > 0 for d in differences)
     text = (
         f"Why {DEFAULT_ALGO.upper()} by default: with the strong preset on 2 cylinders, the "
         f"Table I cells' seeds scored on the test layouts {scores(DEFAULT_ALGO)}, against "
         + _and(scores(a) for a in ALGOS if a != DEFAULT_ALGO)
         + ". The choice was made on the validation layouts, never on the test layouts: there "
-        f"the {DEFAULT_ALGO.upper()}-GSP cell's policies scored "
+        f"the {DEFAULT_ALGO.upper()}-GSP cell's policies of the time scored "
         f"{100 * mine['success_rate']:.1f}% (`{DEFAULT_VALIDATION[0]}`) against "
         f"{100 * theirs['success_rate']:.1f}% for the DQN default run of before, rerun with "
         f"the same seeds on the same machine (`{DEFAULT_VALIDATION[1]}`), a paired difference of "
-        + " / ".join(f"{d:+.1f}" for d in paired)
-        + f" points, {_in_words(ahead)} seeds of {_in_words(len(paired))} ahead "
-        "(benchmarks/README.md, "
-        '"Learning levers"). The default run is the same program as that cell\'s seed 0 and '
-        "repeats its scores."
+        + " / ".join(f"{d:+.1f}" for d in differences)
+        + f" points, {_in_words(ahead)} seeds of {_in_words(len(differences))} ahead "
+        '(benchmarks/README.md, "Learning levers").'
     )
+    now = [levers.get(name) for name in DEFAULT_VALIDATION_NOW]
+    if all(now):
+        mine, theirs = (run["validation"] for run in now)
+        text += (
+            " With the shortest path's progress and the linear readings the preset took later, "
+            f"the same seeds scored {100 * mine['success_rate']:.1f}% with DDQN-GSP "
+            f"(`{DEFAULT_VALIDATION_NOW[0]}`) and {100 * theirs['success_rate']:.1f}% with "
+            f"DQN-GSP (`{DEFAULT_VALIDATION_NOW[1]}`), a paired difference of "
+            + " / ".join(f"{d:+.1f}" for d in paired(mine, theirs))
+            + " points, within the seeds' spread, so the default stayed."
+        )
+    text += " The default run is the same program as that cell's seed 0 and repeats its scores."
     return _wrap(text)
 
 
