@@ -32,6 +32,7 @@ def mirrored_world(state, params):
         wheel_speed=state.wheel_speed[ring, ::-1],
         fail_tick=state.fail_tick[ring],
         layout=layout,
+        route_graph=None,  # the reflected layout's own is drawn each tick (EnvState.route_graph)
     )
     return state, params.replace(goal=(params.goal[0], -params.goal[1])), ring
 
@@ -44,7 +45,8 @@ def test_the_mirrored_world_sees_and_earns_the_mirror_image():
     way = jnp.asarray(params.goal) - state.payload_pos
     ahead = state.payload_pos + 2.5 * way / jnp.linalg.norm(way)
     state = state.replace(
-        layout=state.layout.replace(cylinders=state.layout.cylinders.at[0].set(ahead))
+        layout=state.layout.replace(cylinders=state.layout.cylinders.at[0].set(ahead)),
+        route_graph=None,  # drawn for the layout before the move: stale now
     )
     twin, twin_params, ring = mirrored_world(state, params)
 
