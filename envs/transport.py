@@ -725,7 +725,7 @@ class CollectiveTransport:
         if params.progress_route == "shortest_path":
             graph = state.route_graph
             if graph is None:  # a state reset with another route, or built by hand
-                graph = routes.cylinder_graph(goal, state.layout.cylinders)
+                graph = _route_graph(params, state.layout.cylinders)
         direction, distance = self._route(state.payload_pos, goal, state.layout, params, graph)
         _, next_distance = self._route(next_state.payload_pos, goal, state.layout, params, graph)
         progress = distance - next_distance
