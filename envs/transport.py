@@ -145,8 +145,8 @@ class EnvState:
     # stall_limit (None otherwise, so that states and checkpoints without it keep their leaves).
     stall: jax.Array | None = None
     # routes.cylinder_graph of the layout and goal, drawn with the layout (it costs several
-    # ticks): only with progress_route="shortest_path", None otherwise, as `stall`. A state whose
-    # layout is replaced by hand must drop it (route_graph=None: then each tick draws it).
+    # ticks): only with progress_route="shortest_path", None otherwise, as `stall`. Replace a
+    # state's layout with CollectiveTransport.with_layout, which redraws it.
     route_graph: routes.RouteGraph | None = None
 
 
@@ -325,6 +325,12 @@ class CollectiveTransport:
             stall=None if state.stall is None else jnp.zeros_like(state.stall),
         )
         return self._starting(state, params)
+
+    def with_layout(self, state: EnvState, layout: layouts.Layout, params: EnvParams):
+        """state -> the state with `layout` in place of its own, and the route graph redrawn
+        for it: the reset's graph belongs to the old layout, and rewards paid along it would
+        route round obstacles that are no longer there."""
+        return state.replace(layout=layout, route_graph=_route_graph(params, layout.cylinders))
 
     def _starting(self, state, params):
         """An episode's first state -> (obs, state, team view), from one ray cast."""

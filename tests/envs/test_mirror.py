@@ -17,24 +17,23 @@ from jaxswarm.learners import Transition
 NUM_TICKS = 300
 
 
-def mirrored_world(state, params):
+def mirrored_world(env, state, params):
     """The state and params of a cylinder layout reflected in the arena's axis y = 0. Robots
     grip the payload in index order counter-clockwise; in the mirror that order runs clockwise,
     so robot i of the reflection is robot -i (mod N) of the original."""
     flip = jnp.array([1.0, -1.0])
     ring = (-np.arange(state.robot_pos.shape[0])) % state.robot_pos.shape[0]
     layout = state.layout.replace(cylinders=state.layout.cylinders * flip)
-    state = state.replace(
+    twin_params = params.replace(goal=(params.goal[0], -params.goal[1]))
+    state = env.with_layout(state, layout, twin_params).replace(
         payload_pos=state.payload_pos * flip,
         payload_angle=-state.payload_angle,
         robot_pos=(state.robot_pos * flip)[ring],
         robot_heading=-state.robot_heading[ring],
         wheel_speed=state.wheel_speed[ring, ::-1],
         fail_tick=state.fail_tick[ring],
-        layout=layout,
-        route_graph=None,  # the reflected layout's own is drawn each tick (EnvState.route_graph)
     )
-    return state, params.replace(goal=(params.goal[0], -params.goal[1])), ring
+    return state, twin_params, ring
 
 
 def test_the_mirrored_world_sees_and_earns_the_mirror_image():
@@ -44,11 +43,9 @@ def test_the_mirrored_world_sees_and_earns_the_mirror_image():
     # a cylinder 2.5 m ahead on the way to the goal, met early
     way = jnp.asarray(params.goal) - state.payload_pos
     ahead = state.payload_pos + 2.5 * way / jnp.linalg.norm(way)
-    state = state.replace(
-        layout=state.layout.replace(cylinders=state.layout.cylinders.at[0].set(ahead)),
-        route_graph=None,  # drawn for the layout before the move: stale now
-    )
-    twin, twin_params, ring = mirrored_world(state, params)
+    layout = state.layout.replace(cylinders=state.layout.cylinders.at[0].set(ahead))
+    state = env.with_layout(state, layout, params)
+    twin, twin_params, ring = mirrored_world(env, state, params)
 
     def body(carry, _):
         state, twin, obs = carry

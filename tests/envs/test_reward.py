@@ -159,11 +159,17 @@ def test_shortest_path_route_calls_pushing_into_a_dead_end_a_loss():
     # robot driving at the goal (+x): towards it in a straight line, into a dead end by the
     # route round the pair. The other two cylinders stand far away.
     cylinders = np.array([[-2.0, 0.9], [-2.0, -0.9], [-4.5, 4.0], [-4.5, -4.0]], np.float32)
-    state = _placed(env, (-2.8, 0.1), np.zeros(4), 6.0)
-    state = state.replace(layout=state.layout.replace(cylinders=cylinders))
+    reset = _placed(env, (-2.8, 0.1), np.zeros(4), 6.0)
+    state = env.with_layout(reset, reset.layout.replace(cylinders=cylinders), shortest)
     zero = np.zeros((NUM_ROBOTS, 2), np.float32)
     _, moved, along_straight, *_ = step(state, zero, straight)
     _, moved_again, along_shortest, *_ = step(state, zero, shortest)
+    # with_layout drew the pocket's graph: the reset layout's, kept, would route elsewhere.
+    stale = state.replace(route_graph=env.with_layout(reset, reset.layout, shortest).route_graph)
+    along_stale = step(stale, zero, shortest)[2]
+    drawn_each_tick = step(state.replace(route_graph=None), zero, shortest)[2]
+    np.testing.assert_allclose(along_shortest, drawn_each_tick, atol=1e-5)
+    assert np.all(np.abs(np.asarray(along_stale) - np.asarray(along_shortest)) > 0.1)
     np.testing.assert_array_equal(moved.payload_pos, moved_again.payload_pos)  # reward only
     assert float(moved.payload_pos[0]) > -2.8 + 0.004  # it still moves into the pocket
     assert np.all(np.asarray(along_straight) > -0.6)  # the straight line pays for it
