@@ -147,19 +147,19 @@ def test_the_default_runs_figures_are_its_eval_json():
     with open(f"{readme_figures.DEFAULT_RUN}/eval.json") as f:
         result = json.load(f)
     with open(readme_figures.README_MD) as f:
-        block = readme_figures.read_blocks(f.read())["default-run"]
+        block = " ".join(readme_figures.read_blocks(f.read())["default-run"].split())
     assert f"**{round(100 * result['success_rate'])}% success on the 100 test layouts**" in block
     minutes, seconds = divmod(round(result["train_wall_s"]), 60)
     assert f"was {minutes} min {seconds} s" in block
     assert f"scores {round(100 * result['scripted_success_rate'])}%" in block
     assert f"policy scores {100 * result['success_rate_1000']:.1f}%" in block
     with open(f"{readme_figures.DEFAULT_RUN}/run.json") as f:
-        assert json.load(f)["command"] in " ".join(block.split())
+        assert json.load(f)["command"] in block
     # the block names how the run chose its result, from the run's own config
     with open(f"{readme_figures.DEFAULT_RUN}/config.json") as f:
         config = json.load(f)["config"]
     chosen = f"the best greedy policy on {config['select_layouts']} selection layouts"
-    assert (chosen in " ".join(block.split())) == bool(config["select_every"])
+    assert (chosen in block) == bool(config["select_every"])
 
 
 def test_the_why_block_and_the_recorded_default_run_are_of_the_clis_default_algorithm():
