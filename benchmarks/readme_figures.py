@@ -215,6 +215,20 @@ def _default_run_block(run):
     return _wrap(text)
 
 
+def paired_verdict(differences, mine, theirs):
+    """What paired per-seed differences (points, mine minus theirs) show: a difference only
+    where their mean is more than twice its standard error from zero."""
+    differences = np.asarray(differences, dtype=float)
+    mean = differences.mean()
+    error = differences.std(ddof=1) / np.sqrt(len(differences))
+    measured = f"a mean of {mean:+.1f} points, standard error {error:.1f}"
+    if abs(mean) <= 2 * error:
+        return f"{measured}: no difference these seeds can show, so the default stayed"
+    if mean > 0:
+        return f"{measured}: {mine.upper()} ahead, so the default stayed"
+    return f"{measured}: {theirs.upper()} ahead, so the default is due to change"
+
+
 def _why_default_block(strong, levers):
     """Why the CLI's default algorithm: the strong grid's 2-cylinder GSP cells, and the
     validation layouts' paired comparison that chose it (the test layouts choose nothing)."""
@@ -265,7 +279,7 @@ def _why_default_block(strong, levers):
             f"(`{DEFAULT_VALIDATION_NOW[0]}`) and {100 * theirs['success_rate']:.1f}% with "
             f"DQN-GSP (`{DEFAULT_VALIDATION_NOW[1]}`), a paired difference of "
             + " / ".join(f"{d:+.1f}" for d in paired(mine, theirs))
-            + " points, within the seeds' spread, so the default stayed."
+            + f" points, {paired_verdict(paired(mine, theirs), DEFAULT_ALGO, 'dqn')}."
         )
     text += " The default run is the same program as that cell's seed 0 and repeats its scores."
     return _wrap(text)

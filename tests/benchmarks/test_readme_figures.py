@@ -173,6 +173,17 @@ def test_the_why_block_and_the_recorded_default_run_are_of_the_clis_default_algo
     assert block.startswith(f"Why {default.upper()} by default:")
 
 
+def test_the_paired_verdict_follows_the_differences_not_a_fixed_sentence():
+    # The why block's second comparison: mixed signs show nothing, a clear lead either way says so.
+    noise = readme_figures.paired_verdict([-0.8, -0.5, -0.5, 0.9, 1.2], "ddqn", "dqn")
+    assert noise.startswith("a mean of +0.1 points, standard error 0.4: no difference")
+    assert readme_figures.paired_verdict([1.5, 2.0, 1.8, 2.2, 1.6], "ddqn", "dqn").endswith(
+        "DDQN ahead, so the default stayed"
+    )
+    behind = readme_figures.paired_verdict([-1.5, -2.0, -1.8, -2.2, -1.6], "ddqn", "dqn")
+    assert behind.endswith("DQN ahead, so the default is due to change")
+
+
 def test_readme_quotes_no_percentage_outside_its_generated_blocks():
     with open(readme_figures.README_MD) as f:
         text = f.read()
