@@ -724,11 +724,12 @@ def _strong_block(strong):
 def _grid_claims_block(grid):
     """What the grid (strong preset, 5 seeds) says so far about SPEC section 7's claims."""
     from benchmarks.paper.cells import grid as every_cell
-    from benchmarks.paper.claims import claim_rows
+    from benchmarks.paper.claims import claim_rows, compared, left_out_sentence
 
     cells = every_cell()
     done = [c for c in cells if c["name"] in grid]
-    rows = claim_rows(grid)
+    every_row = claim_rows(grid)
+    rows = compared(every_row)
     if not rows:
         return f"The grid has run {len(done)} of its {len(cells)} cells; no claim's pair yet."
     sentences = []
@@ -747,6 +748,7 @@ def _grid_claims_block(grid):
         f"The grid (the strong preset, 5 seeds a cell) has run {len(done)} of its "
         f"{len(cells)} cells. By the 95% intervals over seeds, on the 1000-layout set: "
         + "; ".join(sentences)
+        + (f" ({left_out})" if (left_out := left_out_sentence(every_row)) else "")
         + ". `docs/RESULTS.md` gives every pair, and for the pairs not separable the smallest "
         "difference 5 seeds could separate and the seeds the observed difference would need."
         + _paper_budget_sentence([grid[c["name"]] for c in done if c["part"] == "paper_budget"])

@@ -106,6 +106,28 @@ def separation(a, b, layouts=""):
     }
 
 
+def settings_differ(a, b):
+    """The training settings, as dotted config fields, in which two cells' records differ
+    besides the method: a pair trained with another reward or observation would compare those
+    too, not only the methods. Only the run's own fields, the environment's and those of the
+    algorithm it trains count (a TD3 cell's record carries DQN's learning rate as well); a
+    field one record lacks, added to the config after that cell trained, is left out."""
+
+    def fields(record):
+        config = record.get("config", {}).get("config", {})
+        flat = {}
+        for key, value in config.items():
+            if isinstance(value, dict):
+                if key in ("env", config.get("algo")):
+                    flat.update({f"{key}.{field}": v for field, v in value.items()})
+            elif key != "method":
+                flat[key] = value
+        return flat
+
+    fields_a, fields_b = fields(a), fields(b)
+    return sorted(k for k in fields_a.keys() & fields_b.keys() if fields_a[k] != fields_b[k])
+
+
 def claim_pairs(results):
     """(claim, label, a, b, a name, b name) for every pair SPEC section 7's claims compare whose
     cells have been run; b is a record, or the scripted controller's rates for claim 1."""
@@ -165,14 +187,39 @@ def claim_rows(results):
     """One dict per compared pair: its claim, label and the separation on each layout set."""
     rows = []
     for claim, label, a, b, a_name, b_name in claim_pairs(results):
+        differ = []
         if isinstance(b, dict) and "per_seed" not in b:  # the scripted controller's rates
             by_set = {layouts: separation(a, b[layouts], layouts) for layouts, _ in LAYOUT_SETS}
         else:
             by_set = {layouts: separation(a, b, layouts) for layouts, _ in LAYOUT_SETS}
+            differ = settings_differ(a, b)
         rows.append(
-            {"claim": claim, "pair": f"{label}: {a_name} vs {b_name}", "separation": by_set}
+            {
+                "claim": claim,
+                "pair": f"{label}: {a_name} vs {b_name}",
+                "separation": by_set,
+                "settings_differ": differ,
+            }
         )
     return rows
+
+
+def compared(rows):
+    """The rows whose two cells trained with the same settings but the method: the pairs a
+    claim's count may use."""
+    return [row for row in rows if not row["settings_differ"]]
+
+
+def left_out_sentence(rows):
+    """'' or what the counts leave out: pairs whose cells trained with other settings."""
+    left = [row for row in rows if row["settings_differ"]]
+    if not left:
+        return ""
+    fields = sorted({field for row in left for field in row["settings_differ"]})
+    return (
+        f"{len(left)} pair{'s' if len(left) > 1 else ''} left out, whose cells trained with "
+        f"other settings ({', '.join(fields)}) until the grid trains them again"
+    )
 
 
 def claims_section(results, analysis=None):
@@ -192,6 +239,8 @@ def claims_section(results, analysis=None):
         "would take, at that pair's observed seed-to-seed spread: the smallest difference that",
         f"{PLANNED_SEEDS} seeds per cell could separate, and how many seeds per cell would",
         "separate the observed difference.",
+        "A pair whose cells trained with other settings besides the method (one cell not yet",
+        "trained again after the preset changed) is listed with those settings, not counted.",
         "",
     ]
     if rows:
@@ -202,6 +251,10 @@ def claims_section(results, analysis=None):
         ]
         for row in rows:
             on_100, on_1000 = row["separation"][""], row["separation"]["_1000"]
+            if row["settings_differ"]:
+                differ = "trained with other " + ", ".join(row["settings_differ"])
+                lines.append(f"| {row['claim']} | {row['pair']} | {differ} | {differ} | - | - |")
+                continue
             smallest, needed = _power(on_1000 if on_1000 is not None else on_100)
             lines.append(
                 f"| {row['claim']} | {row['pair']} | {_verdict(on_100)} | {_verdict(on_1000)} | "
@@ -216,9 +269,11 @@ def claims_section(results, analysis=None):
 def _summary_lines(results, rows, analysis):
     """One line per claim: how many of its pairs hold, fail or cannot be told apart."""
     lines = []
-    for claim in dict.fromkeys(row["claim"] for row in rows):
+    if left_out := left_out_sentence(rows):
+        lines.append(f"- Not counted below: {left_out}.")
+    for claim in dict.fromkeys(row["claim"] for row in compared(rows)):
         counts = {"beats": 0, "loses to": 0, "is not separable from": 0}
-        for row in rows:
+        for row in compared(rows):
             if row["claim"] == claim:
                 s = row["separation"]["_1000"] or row["separation"][""]
                 counts[s["relation"]] += 1
@@ -233,6 +288,7 @@ def _summary_lines(results, rows, analysis):
         for algo in ALGOS
         if (ic := results.get(cell("table1", algo, "ic", obstacles)["name"]))
         and (gsp := results.get(cell("table1", algo, "gsp", obstacles)["name"]))
+        and not settings_differ(gsp, ic)
     ]
     if differences:
         wins = sum(d > 0 for d in differences)
@@ -257,6 +313,10 @@ def _summary_lines(results, rows, analysis):
     ]
     for label, cell_of, obstacles in gk_pairs:
         gk, ic = (results.get(cell_of(m, obstacles)["name"]) for m in ("gk", "ic"))
-        if gk and ic:
+        if gk and ic and (differ := settings_differ(gk, ic)):
+            lines.append(
+                f"- {label}: GK and IC not compared, trained with other {', '.join(differ)}."
+            )
+        elif gk and ic:
             lines.append(f"- {label}: {compare(gk, ic, 'GK', 'IC')}.")
     return lines

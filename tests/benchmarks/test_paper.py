@@ -332,6 +332,31 @@ def test_claims_compare_every_pair_of_the_papers_order_in_table2(tmp_path):
     assert "Baseline, the scripted controller, 8 robots, same failures: obstacles 2: 88%" in text
 
 
+def test_a_pair_trained_with_other_settings_is_shown_but_not_counted():
+    def record(method, route, lr):
+        config = {"algo": "td3", "method": method, "env": {"progress_route": route}}
+        config |= {"td3": {"lr": 1e-3}, "dqn": {"lr": lr}}  # DQN's fields do not train TD3
+        return {"per_seed": {"0": 0.5, "1": 0.6, "2": 0.7}, "config": {"config": config}}
+
+    gk, gsp = (cells.gk_comparison_cell(m, "gate")["name"] for m in ("gk", "gsp"))
+    same = claims.claim_rows(
+        {gk: record("gk", "straight", 3e-4), gsp: record("gsp", "straight", 1e-3)}
+    )
+    assert same[0]["settings_differ"] == [] and claims.compared(same) == same
+    assert claims.left_out_sentence(same) == ""
+    other = claims.claim_rows(
+        {gk: record("gk", "straight", 1e-3), gsp: record("gsp", "shortest_path", 1e-3)}
+    )
+    assert other[0]["settings_differ"] == ["env.progress_route"]
+    assert claims.compared(other) == []
+    assert "1 pair left out" in claims.left_out_sentence(other)
+    pair = {gk: record("gk", "straight", 1e-3), gsp: record("gsp", "shortest_path", 1e-3)}
+    section = "\n".join(claims.claims_section(pair))
+    assert "| trained with other env.progress_route |" in section
+    assert "- Not counted below: 1 pair left out" in section
+    assert "GSP matches or beats GK: holds in" not in section  # no pair left to count
+
+
 def test_a_pair_not_separable_says_what_more_seeds_would_separate():
     def record(per_seed):
         return {"per_seed": {str(i): v for i, v in enumerate(per_seed)}}
