@@ -344,14 +344,12 @@ def test_a_pair_trained_with_other_settings_is_shown_but_not_counted():
     )
     assert same[0]["settings_differ"] == [] and claims.compared(same) == same
     assert claims.left_out_sentence(same) == ""
-    other = claims.claim_rows(
-        {gk: record("gk", "straight", 1e-3), gsp: record("gsp", "shortest_path", 1e-3)}
-    )
+    differing = {gk: record("gk", "straight", 1e-3), gsp: record("gsp", "shortest_path", 1e-3)}
+    other = claims.claim_rows(differing)
     assert other[0]["settings_differ"] == ["env.progress_route"]
     assert claims.compared(other) == []
     assert "1 pair left out" in claims.left_out_sentence(other)
-    pair = {gk: record("gk", "straight", 1e-3), gsp: record("gsp", "shortest_path", 1e-3)}
-    section = "\n".join(claims.claims_section(pair))
+    section = "\n".join(claims.claims_section(differing))
     assert "| trained with other env.progress_route |" in section
     assert "- Not counted below: 1 pair left out" in section
     assert "GSP matches or beats GK: holds in" not in section  # no pair left to count
