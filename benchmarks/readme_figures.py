@@ -724,26 +724,19 @@ def _strong_block(strong):
 def _grid_claims_block(grid):
     """What the grid (strong preset, 5 seeds) says so far about SPEC section 7's claims."""
     from benchmarks.paper.cells import grid as every_cell
-    from benchmarks.paper.claims import claim_rows, compared, left_out_sentence
+    from benchmarks.paper.claims import claim_rows, left_out_sentence, relation_counts
 
     cells = every_cell()
     done = [c for c in cells if c["name"] in grid]
     every_row = claim_rows(grid)
-    rows = compared(every_row)
-    if not rows:
+    counts = relation_counts(every_row)
+    if not counts:
         return f"The grid has run {len(done)} of its {len(cells)} cells; no claim's pair yet."
-    sentences = []
-    for claim in dict.fromkeys(row["claim"] for row in rows):
-        verdicts = [
-            (row["separation"]["_1000"] or row["separation"][""])["relation"]
-            for row in rows
-            if row["claim"] == claim
-        ]
-        sentences.append(
-            f"{claim}: holds in {verdicts.count('beats')}, fails in {verdicts.count('loses to')} "
-            f"and cannot be told apart in {verdicts.count('is not separable from')} of the "
-            f"{len(verdicts)} pairs run"
-        )
+    sentences = [
+        f"{claim}: holds in {c['beats']}, fails in {c['loses to']} and cannot be told apart in "
+        f"{c['is not separable from']} of the {sum(c.values())} pairs run"
+        for claim, c in counts.items()
+    ]
     return _wrap(
         f"The grid (the strong preset, 5 seeds a cell) has run {len(done)} of its "
         f"{len(cells)} cells. By the 95% intervals over seeds, on the 1000-layout set: "

@@ -210,6 +210,19 @@ def compared(rows):
     return [row for row in rows if not row["settings_differ"]]
 
 
+def relation_counts(rows):
+    """{claim: {relation: pairs}} over the rows a count may use (`compared`), in the rows'
+    order, each pair judged on the 1000-layout set where its cells have it."""
+    counts = {}
+    for row in compared(rows):
+        s = row["separation"]["_1000"] or row["separation"][""]
+        by_relation = counts.setdefault(
+            row["claim"], {"beats": 0, "loses to": 0, "is not separable from": 0}
+        )
+        by_relation[s["relation"]] += 1
+    return counts
+
+
 def left_out_sentence(rows):
     """'' or what the counts leave out: pairs whose cells trained with other settings."""
     left = [row for row in rows if row["settings_differ"]]
@@ -271,12 +284,7 @@ def _summary_lines(results, rows, analysis):
     lines = []
     if left_out := left_out_sentence(rows):
         lines.append(f"- Not counted below: {left_out}.")
-    for claim in dict.fromkeys(row["claim"] for row in compared(rows)):
-        counts = {"beats": 0, "loses to": 0, "is not separable from": 0}
-        for row in compared(rows):
-            if row["claim"] == claim:
-                s = row["separation"]["_1000"] or row["separation"][""]
-                counts[s["relation"]] += 1
+    for claim, counts in relation_counts(rows).items():
         lines.append(
             f"- {claim}: holds in {counts['beats']}, fails in {counts['loses to']}, not separable "
             f"in {counts['is not separable from']} of "
