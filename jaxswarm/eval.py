@@ -15,6 +15,7 @@ controller's score on the same layouts) and prints one line. Mistakes exit 2 wit
 import os
 import sys
 
+from jaxswarm import compile_cache
 from jaxswarm.files import write_json_atomically
 from jaxswarm.run import USAGE_ERROR, OneLineParser, UsageError
 
@@ -39,6 +40,7 @@ def build_parser() -> OneLineParser:
     parser.add_argument(
         "--physics", default="planar", help="planar (the training physics) or mjx (MuJoCo MJX)"
     )
+    compile_cache.add_argument(parser)
     return parser
 
 
@@ -196,6 +198,10 @@ def main(argv=None) -> int:
     try:
         args = parser.parse_args(argv)
         check_args(args)
+        try:
+            compile_cache.start(args.compile_cache)
+        except ValueError as error:
+            raise UsageError(str(error)) from None
         run(args)
     except UsageError as error:
         print(f"error: {error}", file=sys.stderr)

@@ -21,7 +21,7 @@ import os
 import sys
 import time
 
-from jaxswarm import files
+from jaxswarm import compile_cache, files
 
 USAGE_ERROR = 2
 
@@ -125,6 +125,7 @@ def build_parser():
         help=f"save a checkpoint after the first chunk that ends this long after the last one "
         f"({CHECKPOINT_EVERY_S:g}; 0: every chunk; the end of training is always saved)",
     )
+    compile_cache.add_argument(parser)
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
 
@@ -678,6 +679,9 @@ def run_training(args, out):
         "ticks": done,
         "num_devices": devices.devices_used(carries),
         **devices.host_cpu(),
+        # A cache that held the run's programs at its start makes train_wall_s a load's, not a
+        # compile's (jaxswarm.compile_cache).
+        "compile_cache": getattr(args, "compile_cache_state", None),
         **large,
         **chosen,
     }
@@ -835,6 +839,10 @@ def main(argv=None) -> int:
         if args.resume:
             _refuse_flags_resume_cannot_honour(parser, args)
         _make_writable_folder(out)
+        try:  # before anything compiles, imports included
+            args.compile_cache_state = compile_cache.start(args.compile_cache)
+        except ValueError as error:
+            raise UsageError(str(error)) from None
         if args.coordinator is not None:
             run_distributed(args, out)
         elif args.algo == "scripted":

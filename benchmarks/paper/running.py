@@ -142,6 +142,8 @@ def run_cell(c, root=ROOT, runner=None, ticks=None, seeds=None):
         # what the last iterates scored instead
         **{k: report[k] for k in CHOSEN_FIELDS if k in report},
         "train_wall_s": wall_s,
+        # whether the run's programs were compiled or loaded (jaxswarm.compile_cache)
+        "compile_cache": report.get("compile_cache"),
         "curve": curve,
         # The gate's curriculum opening when training stopped (tests use env.gate_opening).
         "final_gate_opening": rows[-1].get("gate_opening") if c["obstacles"] == "gate" else None,
