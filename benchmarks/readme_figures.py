@@ -208,6 +208,13 @@ def _default_run_block(run):
     if "end_to_end_s" in about:
         how = about.get("end_to_end_how", "")
         text += f" End to end the command took {_min_s(about['end_to_end_s'])} ({how})."
+    if "end_to_end_s_warm" in about:
+        # The same command again, loading what the first compiled (jaxswarm.compile_cache).
+        text += (
+            f" Run again with the compilation cache that the first run filled, it took "
+            f"{_min_s(about['end_to_end_s_warm'])} end to end (`train_wall_s` "
+            f"{_min_s(about['train_wall_s_warm'])}), every chunk's metrics the same."
+        )
     text += (
         f" The figures are in `{DEFAULT_RUN}/eval.json` (beside it `config.json`, "
         "`metrics.jsonl` and `run.json`, the command and commit)."

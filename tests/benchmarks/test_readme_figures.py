@@ -154,7 +154,12 @@ def test_the_default_runs_figures_are_its_eval_json():
     assert f"scores {round(100 * result['scripted_success_rate'])}%" in block
     assert f"policy scores {100 * result['success_rate_1000']:.1f}%" in block
     with open(f"{readme_figures.DEFAULT_RUN}/run.json") as f:
-        assert json.load(f)["command"] in block
+        about = json.load(f)
+    assert about["command"] in block
+    for field in ("end_to_end_s", "end_to_end_s_warm", "train_wall_s_warm"):
+        if field in about:  # the run again, loading what the first compiled
+            minutes, seconds = divmod(round(about[field]), 60)
+            assert f"{minutes} min {seconds} s" in block, field
     # the block names how the run chose its result, from the run's own config
     with open(f"{readme_figures.DEFAULT_RUN}/config.json") as f:
         config = json.load(f)["config"]
