@@ -1,8 +1,9 @@
 """The command line's persistent compilation cache: a later run of the same program loads XLA's
 executables from disk instead of compiling them again.
 
-Compiling is a fifth of the default run: its init, training chunk and scoring take about 40 s to
-compile on the 2-core machine (benchmarks/README.md, "The test tier: compiling, not running").
+Compiling is a fifth of the default run: on the 2-core machine it took 223 s end to end with an
+empty cache and 183 s again with the cache the first run filled (README.md, "What the default
+run does").
 The cache keys each executable on the program, the XLA flags and the versions, and a loaded
 executable is the one that was compiled, so a run computes the same numbers with the cache or
 without it. XLA checks on loading that an executable suits the CPU and compiles it again if not
@@ -17,7 +18,7 @@ import os
 
 ENV = "JAXSWARM_COMPILE_CACHE"
 OFF = "off"
-# JAX evicts the least recently used executables past this; the default run's are about 20 MB.
+# JAX evicts the least recently used executables past this; the default run's 436 files are 3 MB.
 MAX_BYTES = 2 * 1024**3
 
 

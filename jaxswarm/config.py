@@ -270,10 +270,11 @@ def strong_config(**fields) -> TrainConfig:
     nothing from its critic; the hinge pulls it back and leaves any other actor alone),
     progress along the shortest path round every cylinder and through the gate's opening rather
     than straight at the goal (a training reward only: a gap between cylinders too narrow for
-    the payload is no way through), linear ray readings in the policy's observation (a cylinder
-    seen from 2 m, not 0.3; the reward keeps the ARGoS readings), and the run's result is
-    its best greedy policy on 200 selection layouts, scored every 3 chunks, not its last
-    iterate (TD3's greedy policy can collapse in the last 2000 ticks).
+    the payload is no way through; not for TD3, `_STRONG_PER_ALGO`), linear ray readings in the
+    policy's observation (a cylinder seen from 2 m, not 0.3; the reward keeps the ARGoS
+    readings), and the run's result is its best greedy policy on 200 selection layouts, scored
+    every 3 chunks, not its last iterate (TD3's greedy policy can collapse in the last 2000
+    ticks).
     """
     base = fast_config(
         n_step=3,
@@ -295,7 +296,17 @@ def strong_config(**fields) -> TrainConfig:
             "env.observed_proximity": "linear",
         },
     )
+    # Only for an algorithm named: brax's trainers take the preset's environment, algo unset.
+    base = override(base, _STRONG_PER_ALGO.get(fields.get("algo"), {}))
     return override(base, fields) if fields else base
+
+
+# What one algorithm learns best with where the others differ, chosen on the validation layouts
+# (benchmarks/README.md, "Learning levers"). TD3 heads straight at the goal, through the gate's
+# opening: with the shortest path round the cylinders, TD3-GSP on 4 cylinders scored 8 points
+# lower over 3 paired seeds (strong-td3-gsp-4-gate-route), where DQN-IC scored 1.75 higher
+# over ten. On the gate the two routes are one.
+_STRONG_PER_ALGO = {"td3": {"env.progress_route": "gate_opening"}}
 
 
 def paper_config(**fields) -> TrainConfig:

@@ -47,7 +47,7 @@ from benchmarks.paper.records import (
     pace,
     scripted_rates,
 )
-from benchmarks.paper.running import from_scratch_command
+from benchmarks.paper.running import env_changes, from_scratch_command
 from jaxswarm.files import write_text_atomically
 
 RESULTS_MD = os.path.join("docs", "RESULTS.md")
@@ -81,11 +81,14 @@ def _budget_lines(results):
 
 
 def _stale_lines(results):
-    """The cells whose learner settings their preset has changed since they trained, grouped
-    by the change."""
+    """The cells whose learner or environment settings their preset has changed since they
+    trained, grouped by the change."""
     groups = {}
     for name, record in sorted(results.items()):
-        changes = learner_changes(record)
+        changes = {
+            **learner_changes(record),
+            **{f"env.{k}": change for k, change in env_changes(record).items()},
+        }
         if changes:
             said = ", ".join(
                 f"{k} {was} where the preset now has {now}" for k, (was, now) in changes.items()
@@ -95,7 +98,7 @@ def _stale_lines(results):
         return []
     count = sum(len(names) for names in groups.values())
     return [
-        f"{count} {'cell' if count == 1 else 'cells'} trained with learner settings "
+        f"{count} {'cell' if count == 1 else 'cells'} trained with settings "
         "their preset has changed since, and not trained again yet: "
         + "; ".join(f"{', '.join(names)} ({said})" for said, names in groups.items())
         + "."

@@ -180,7 +180,48 @@ def from_scratch_command(record):
     ticks = config["config"].get("total_ticks", "?")
     out = os.path.join(ROOT, record["name"])
     argv = cell_argv(c, ticks, config["seeds"], out, trained=config["config"])
+    # The environment's settings, likewise, as the command without them would train them today.
+    changed = _env_changes(record, argv)
+    if changed:
+        c["extra"].update({f"env.{k}": _set_text(was) for k, (was, _) in changed.items()})
+        argv = cell_argv(c, ticks, config["seeds"], out, trained=config["config"])
     return "python -m jaxswarm.run " + " ".join(argv)
+
+
+def env_changes(record):
+    """{env field: (the cell's value, the value its command would train with today)} where its
+    preset has changed the environment since the cell trained (the route of the progress, the
+    readings the policy sees, ...). A field the record lacks counts as its default, as in
+    `learner_changes`."""
+    c = {k: record[k] for k in ("name", "part", "algo", "method", "obstacles", "robots")}
+    c.update(failures=record["failures"], extra=record["extra"], preset=record.get("preset"))
+    config = record["config"]
+    argv = cell_argv(c, config["config"].get("total_ticks", 1), config["seeds"], "out")
+    return _env_changes(record, argv)
+
+
+def _env_changes(record, argv):
+    import dataclasses
+
+    from jaxswarm import run
+    from jaxswarm.envs.transport import EnvParams
+
+    trained = record.get("config", {}).get("config", {}).get("env")
+    if not trained or record.get("preset") is None:
+        return {}
+    try:
+        args = run.build_parser().parse_args([a for a in argv if a != "?"])
+        now = run.make_config(args).env
+    except run.UsageError:  # a record whose command no longer parses: nothing to compare
+        return {}
+    defaults = {
+        f.name: f.default
+        for f in dataclasses.fields(EnvParams)
+        if f.default is not dataclasses.MISSING
+    }
+    now, defaults = json.loads(json.dumps([dataclasses.asdict(now), defaults]))
+    was = {k: trained.get(k, defaults.get(k)) for k in now if k in trained or k in defaults}
+    return {k: (v, now[k]) for k, v in was.items() if v != now[k]}
 
 
 def _set_text(value):

@@ -594,6 +594,38 @@ def test_a_stale_cells_command_trains_what_the_cell_trained_not_todays_preset():
     assert "--set td3." not in running.from_scratch_command(record)
 
 
+def test_a_records_command_sets_back_the_environment_its_preset_has_changed_since():
+    import dataclasses
+    import shlex
+
+    from jaxswarm import run
+    from jaxswarm.config import strong_config
+
+    config = strong_config(algo="ddpg", method="gsp", obstacles="4", num_robots=4)
+    trained = json.loads(json.dumps(dataclasses.asdict(config)))
+    trained["env"].update(progress_route="gate_opening", observed_proximity="sensor")
+    del trained["env"]["push_credit"]  # a field added since: the record trained with its default
+    record = dict(
+        name="table1-ddpg-gsp-4-n4", part="table1", algo="ddpg", method="gsp", obstacles="4",
+        robots=4, failures=False, extra={}, preset="strong",
+        config={"config": trained, "seeds": 5},
+    )  # fmt: skip
+    assert running.env_changes(record) == {
+        "progress_route": ("gate_opening", "shortest_path"),
+        "observed_proximity": ("sensor", "linear"),
+    }
+    command = running.from_scratch_command(record)
+    assert "--set env.progress_route=gate_opening --set env.observed_proximity=sensor" in command
+    rebuilt = run.make_config(run.build_parser().parse_args(shlex.split(command)[3:])).env
+    assert json.loads(json.dumps(dataclasses.asdict(rebuilt))) == dict(
+        trained["env"], push_credit=config.env.push_credit
+    )
+    # Trained as the preset trains today: no --set env.
+    record["config"]["config"] = json.loads(json.dumps(dataclasses.asdict(config)))
+    assert running.env_changes(record) == {}
+    assert "--set env." not in running.from_scratch_command(record)
+
+
 def test_a_records_command_scores_as_often_as_it_trained_not_as_the_plan_does_now():
     import dataclasses
 

@@ -54,3 +54,16 @@ def test_a_learner_can_decide_its_own_learning_rate_annealing():
     only_td3 = paper_config(total_ticks=20_000, learning_starts=500, **{"td3.lr_anneal": True})
     assert learner_hyperparameters(only_td3).lr_anneal_steps == updates
     assert learner_hyperparameters(override(only_td3, {"algo": "ddpg"})).lr_anneal_steps is None
+
+
+def test_the_strong_preset_gives_td3_its_own_route_and_a_set_still_wins():
+    from jaxswarm.config import strong_config
+
+    assert strong_config(algo="td3").env.progress_route == "gate_opening"
+    for algo in ("dqn", "ddqn", "ddpg"):
+        assert strong_config(algo=algo).env.progress_route == "shortest_path", algo
+    # brax's trainers take the preset's environment without naming an algorithm
+    assert strong_config().env.progress_route == "shortest_path"
+    shortest = strong_config(algo="td3", **{"env.progress_route": "shortest_path"})
+    assert shortest.env.progress_route == "shortest_path"
+    assert shortest.env.observed_proximity == "linear"  # the rest of TD3's environment as all's
