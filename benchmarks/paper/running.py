@@ -192,7 +192,10 @@ def env_changes(record):
     """{env field: (the cell's value, the value its command would train with today)} where its
     preset has changed the environment since the cell trained (the route of the progress, the
     readings the policy sees, ...). A field the record lacks counts as its default, as in
-    `learner_changes`."""
+    `learner_changes`. A record that names too little to make its command has none."""
+    fields = ("name", "part", "algo", "method", "obstacles", "robots", "failures", "extra")
+    if not all(k in record for k in fields) or "seeds" not in record.get("config", {}):
+        return {}
     c = {k: record[k] for k in ("name", "part", "algo", "method", "obstacles", "robots")}
     c.update(failures=record["failures"], extra=record["extra"], preset=record.get("preset"))
     config = record["config"]
