@@ -16,6 +16,8 @@ import importlib.util
 import json
 import os
 
+from jaxswarm import files
+
 ENV = "JAXSWARM_COMPILE_CACHE"
 OFF = "off"
 # JAX evicts the least recently used executables past this; the default run's 436 files are 3 MB.
@@ -45,19 +47,6 @@ def requested(flag: str | None) -> tuple[str | None, str | None]:
     return default_folder(), None
 
 
-def _writable(folder: str) -> str | None:
-    """None when `folder` exists or was made and takes a file, else why not."""
-    try:
-        os.makedirs(folder, exist_ok=True)
-        probe = os.path.join(folder, f".write-test-{os.getpid()}")
-        with open(probe, "w"):
-            pass
-        os.remove(probe)
-    except OSError as error:
-        return error.strerror or str(error)
-    return None
-
-
 def entries(folder: str | None) -> int:
     """How many files the cache folder holds (0 for none): a run that starts with the
     executables it needs already there compiles little."""
@@ -84,7 +73,7 @@ def enable(folder: str | None, source: str | None = "--compile-cache") -> str | 
     if folder is None:
         jax.config.update("jax_enable_compilation_cache", False)
         return None
-    why = _writable(folder)
+    why = files.why_not_writable(folder)
     if why is not None:
         if source is not None:
             raise ValueError(

@@ -54,3 +54,16 @@ def save_figure_atomically(fig, path: str, dpi: int = 110) -> None:
     finally:
         if os.path.exists(tmp):
             os.remove(tmp)
+
+
+def why_not_writable(folder: str) -> str | None:
+    """None when `folder` exists, or could be made, and takes a new file; else why not."""
+    try:
+        os.makedirs(folder, exist_ok=True)
+        probe = os.path.join(folder, f".write-test-{os.getpid()}")
+        with open(probe, "w"):
+            pass
+        os.remove(probe)
+    except OSError as error:
+        return error.strerror or str(error)
+    return None

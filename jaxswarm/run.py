@@ -813,14 +813,9 @@ def _refuse_flags_resume_cannot_honour(parser, args):
 
 
 def _make_writable_folder(out):
-    try:
-        os.makedirs(out, exist_ok=True)
-        probe = os.path.join(out, f".write-test-{os.getpid()}")
-        with open(probe, "w"):
-            pass
-        os.remove(probe)
-    except OSError as error:
-        raise UsageError(f"--out {out!r} is not a writable folder: {error.strerror}") from None
+    why = files.why_not_writable(out)
+    if why is not None:
+        raise UsageError(f"--out {out!r} is not a writable folder: {why}")
 
 
 def main(argv=None) -> int:

@@ -301,13 +301,20 @@ def learner_changes(record):
     trained = record.get("config", {}).get("config", {}).get(record["algo"])
     if preset not in PRESETS or not trained:
         return {}
-    learner = PRESETS[preset](algo=record["algo"]).learner
+    return changed_fields(trained, PRESETS[preset](algo=record["algo"]).learner)
+
+
+def changed_fields(trained: dict, config) -> dict:
+    """{field: (the record's value, `config`'s)} where a record's JSON config (`trained`, one
+    level) differs from a config dataclass today. A field the record lacks counts as its
+    default (the code before the field did what its default does); one `config` no longer has
+    is left out."""
     defaults = {
         f.name: f.default
-        for f in dataclasses.fields(learner)
+        for f in dataclasses.fields(config)
         if f.default is not dataclasses.MISSING
     }
     # tuples as the JSON's lists
-    now, defaults = json.loads(json.dumps([dataclasses.asdict(learner), defaults]))
+    now, defaults = json.loads(json.dumps([dataclasses.asdict(config), defaults]))
     was = {k: trained.get(k, defaults.get(k)) for k in now if k in trained or k in defaults}
     return {k: (v, now[k]) for k, v in was.items() if v != now[k]}

@@ -15,7 +15,7 @@ from benchmarks.paper.cells import (
     scoring_every,
     select_from,
 )
-from benchmarks.paper.records import ROOT, cell_path, learner_changes
+from benchmarks.paper.records import ROOT, cell_path, changed_fields, learner_changes
 from jaxswarm.config import TrainConfig, strong_config
 from jaxswarm.files import write_json_atomically
 
@@ -204,10 +204,7 @@ def env_changes(record):
 
 
 def _env_changes(record, argv):
-    import dataclasses
-
     from jaxswarm import run
-    from jaxswarm.envs.transport import EnvParams
 
     trained = record.get("config", {}).get("config", {}).get("env")
     if not trained or record.get("preset") is None:
@@ -217,14 +214,7 @@ def _env_changes(record, argv):
         now = run.make_config(args).env
     except run.UsageError:  # a record whose command no longer parses: nothing to compare
         return {}
-    defaults = {
-        f.name: f.default
-        for f in dataclasses.fields(EnvParams)
-        if f.default is not dataclasses.MISSING
-    }
-    now, defaults = json.loads(json.dumps([dataclasses.asdict(now), defaults]))
-    was = {k: trained.get(k, defaults.get(k)) for k in now if k in trained or k in defaults}
-    return {k: (v, now[k]) for k, v in was.items() if v != now[k]}
+    return changed_fields(trained, now)
 
 
 def _set_text(value):
