@@ -150,8 +150,11 @@ def _metrics(folder):
 
 
 def _eval(folder):
+    """eval.json less what says how the process ran rather than what it computed: its minutes,
+    and how full the compilation cache was when it started."""
     report = json.load(open(os.path.join(folder, "eval.json")))
     report.pop("train_wall_s")
+    report.pop("compile_cache")
     return report
 
 
