@@ -163,19 +163,13 @@ def run_cell(c, root=ROOT, runner=None, ticks=None, seeds=None):
 
 def from_scratch_command(record):
     """The from-scratch command of a cell record (older records may hold a --resume one)."""
-    c = {k: record[k] for k in ("name", "part", "algo", "method", "obstacles", "robots")}
     # Where the preset has changed the learner since, today's preset alone would not train
     # what the record holds: the command sets those fields back, as a cell's extra fields.
     undone = {
         f"{record['algo']}.{field}": _set_text(was)
         for field, (was, _) in learner_changes(record).items()
     }
-    # Cells recorded before they named their preset were the fast preset's (then the default).
-    c.update(
-        failures=record["failures"],
-        extra={**record["extra"], **undone},
-        preset=record.get("preset", "fast"),
-    )
+    c = _cell_of(record, {**record["extra"], **undone})
     config = record["config"]
     ticks = config["config"].get("total_ticks", "?")
     out = os.path.join(ROOT, record["name"])
@@ -196,11 +190,19 @@ def env_changes(record):
     fields = ("name", "part", "algo", "method", "obstacles", "robots", "failures", "extra")
     if not all(k in record for k in fields) or "seeds" not in record.get("config", {}):
         return {}
-    c = {k: record[k] for k in ("name", "part", "algo", "method", "obstacles", "robots")}
-    c.update(failures=record["failures"], extra=record["extra"], preset=record.get("preset"))
     config = record["config"]
-    argv = cell_argv(c, config["config"].get("total_ticks", 1), config["seeds"], "out")
+    argv = cell_argv(
+        _cell_of(record, record["extra"]), config["config"].get("total_ticks", 1),
+        config["seeds"], "out",
+    )  # fmt: skip
     return _env_changes(record, argv)
+
+
+def _cell_of(record, extra):
+    """The cell a record trained, as `cell_argv` reads it, with `extra` as its --set fields.
+    Cells recorded before they named their preset were the fast preset's (then the default)."""
+    c = {k: record[k] for k in ("name", "part", "algo", "method", "obstacles", "robots")}
+    return dict(c, failures=record["failures"], extra=extra, preset=record.get("preset", "fast"))
 
 
 def _env_changes(record, argv):
