@@ -19,7 +19,7 @@ import fnmatch
 from benchmarks.paper.cells import OBSTACLE_SETS, cell
 from benchmarks.paper.records import ROOT, fmt, is_done
 from benchmarks.paper.report import write_report
-from benchmarks.paper.running import run_cell
+from benchmarks.paper.running import StaleRunFolder, run_cell
 
 # The best algorithm first, on every obstacle set (GSP on 2 cylinders first: seeds 0-4 of the
 # default run); then the others, 2 cylinders first.
@@ -56,7 +56,10 @@ def main(argv=None):
         if args.list:
             return 0
         for c in todo:
-            record = run_cell(c, args.root)
+            try:
+                record = run_cell(c, args.root)
+            except StaleRunFolder as error:
+                parser.error(str(error))
             print(
                 f"{c['name']}: {fmt(record)} on 100 test layouts, "
                 f"{fmt(record, '_1000')} on 1000; training {record['train_wall_s'] / 60:.1f} min",

@@ -14,7 +14,7 @@ from benchmarks.paper.cells import (
 )
 from benchmarks.paper.records import ROOT, fmt, is_done, load_results, pace
 from benchmarks.paper.report import write_report
-from benchmarks.paper.running import run_cell
+from benchmarks.paper.running import StaleRunFolder, run_cell
 
 
 def main(argv=None):
@@ -82,7 +82,10 @@ def main(argv=None):
             )
         if not args.list:
             for c in todo:
-                record = run_cell(c, args.root, ticks=args.ticks, seeds=args.seeds)
+                try:
+                    record = run_cell(c, args.root, ticks=args.ticks, seeds=args.seeds)
+                except StaleRunFolder as error:
+                    parser.error(str(error))
                 print(f"{c['name']}: {fmt(record)}", flush=True)
                 write_report(args.root)
     if args.figures:

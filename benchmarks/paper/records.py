@@ -134,6 +134,18 @@ STRAIGHT_ROUTE_WHY = (
     "reruns them"
 )
 
+# TD3's cells from while the strong preset gave it the shortest path's progress (2026-12-24);
+# the grid moves each here as it retrains it.
+TD3_SHORTEST_PATH = os.path.join("benchmarks", "results", "paper_strong_td3_shortest_path")
+TD3_SHORTEST_PATH_WHY = (
+    "trained with TD3's progress and push measured along the shortest path round the "
+    "cylinders; on 4 cylinders both TD3 cells fell below the scripted controller with it, and "
+    "on the validation layouts TD3-GSP did 8.3 points better over three seeds with the route "
+    "straight at the goal and through the gate's opening (`strong-td3-gsp-4-gate-route` in "
+    "benchmarks/README.md's learning levers), so the strong preset gives TD3 that route again "
+    "(`config._STRONG_PER_ALGO`) and the grid reruns them"
+)
+
 
 @dataclasses.dataclass(frozen=True)
 class Stage:
@@ -186,6 +198,12 @@ STRONG_HISTORY = (
         "strong, straight route (5 seeds)",
         "Straight route",
         STRAIGHT_ROUTE_WHY,
+    ),
+    Stage(
+        TD3_SHORTEST_PATH,
+        "strong, TD3 along the shortest path (5 seeds)",
+        "TD3 along the shortest path",
+        TD3_SHORTEST_PATH_WHY,
     ),
 )
 

@@ -101,18 +101,61 @@ CHOSEN_FIELDS = (
 CHECKPOINT_EVERY_S = 120
 
 
+class StaleRunFolder(RuntimeError):
+    """A cell's run folder holds a run that trained otherwise than the cell's command does
+    today: its preset (or the plan's pace) has changed since, and the record was moved away."""
+
+
+def folder_changes(out, argv):
+    """{field: (the run's in `out`, what `argv` trains today)} over the run's whole config
+    (dotted names, as `--set` takes them) and its seeds. A field the run's config.json lacks
+    counts as its default, as `--resume` reads it (checkpoint.config_from_dict)."""
+    from jaxswarm import checkpoint, run
+
+    with open(os.path.join(out, "config.json")) as f:
+        saved = json.load(f)
+    args = run.build_parser().parse_args(argv)
+    was = checkpoint.config_from_dict(TrainConfig, saved["config"]).to_dict()
+    was.update(seeds=saved["seeds"], first_seed=saved["first_seed"])
+    now = dict(run.make_config(args).to_dict(), seeds=args.seeds, first_seed=args.seed)
+    was, now = json.loads(json.dumps([_flat(was), _flat(now)]))  # tuples as lists, both sides
+    return {
+        k: (was.get(k), now.get(k)) for k in sorted(set(was) | set(now)) if was.get(k) != now.get(k)
+    }
+
+
+def _flat(tree, prefix=""):
+    flat = {}
+    for key, value in tree.items():
+        if isinstance(value, dict):
+            flat.update(_flat(value, f"{prefix}{key}."))
+        else:
+            flat[prefix + key] = value
+    return flat
+
+
+def _changes_text(changed):
+    return ", ".join(f"{k} {was} there, {now} today" for k, (was, now) in changed.items())
+
+
 def run_cell(c, root=ROOT, runner=None, ticks=None, seeds=None):
     """Trains and evaluates one cell, then writes its JSON. `runner` is jaxswarm.run.main;
     `ticks` and `seeds` override the cell's own (a scratch grid's, or a test's)."""
     if runner is None:
         from jaxswarm.run import main as runner
     out = os.path.join(root, c["name"])
+    argv = cell_argv(c, cell_ticks(c, ticks), cell_seeds(c, seeds), out)
     if os.path.isfile(os.path.join(out, "config.json")) and os.path.isdir(
         os.path.join(out, "checkpoints")
     ):
+        changed = folder_changes(out, argv)
+        if changed:
+            raise StaleRunFolder(
+                f"cell {c['name']}: {out} holds a run of other settings than the cell trains "
+                f"today ({_changes_text(changed)}); resuming it would record that run under "
+                "today's name. Move the folder aside (or delete it) to train the cell afresh"
+            )
         argv = ["--out", out, "--resume", "--no-progress"]
-    else:
-        argv = cell_argv(c, cell_ticks(c, ticks), cell_seeds(c, seeds), out)
     # Not part of the cell's command: when checkpoints are written changes no result.
     argv += ["--checkpoint-every", str(CHECKPOINT_EVERY_S)]
     start = time.time()

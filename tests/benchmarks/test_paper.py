@@ -5,8 +5,10 @@ import os
 
 import pytest
 
+from benchmarks import strong
 from benchmarks.paper import __main__ as cli
 from benchmarks.paper import cells, claims, figures, records, report, running
+from jaxswarm import run
 
 
 def fake_runner(calls, rate=0.5, **report):
@@ -14,8 +16,11 @@ def fake_runner(calls, rate=0.5, **report):
         calls.append(argv)
         out = argv[argv.index("--out") + 1]
         os.makedirs(os.path.join(out, "checkpoints"), exist_ok=True)
-        config = {"config": {"total_ticks": 10}, "seeds": 3, "first_seed": 0}
-        json.dump(config, open(os.path.join(out, "config.json"), "w"))
+        if "--resume" not in argv:  # the config a real run writes, which a resume compares
+            args = run.build_parser().parse_args(argv)
+            config = {"config": run.make_config(args).to_dict(), "seeds": args.seeds}
+            config["first_seed"] = args.seed
+            json.dump(config, open(os.path.join(out, "config.json"), "w"))
         with open(os.path.join(out, "metrics.jsonl"), "w") as f:
             f.write(json.dumps({"tick": 5, "wall_s": 1.0}) + "\n")
             f.write(json.dumps({"tick": 10, "wall_s": 2.0, "eval_per_seed": [rate] * 3}) + "\n")
@@ -81,6 +86,44 @@ def test_finished_cells_are_skipped_and_half_written_ones_redone(tmp_path):
     for argv in calls:
         assert argv[argv.index("--checkpoint-every") + 1] == str(running.CHECKPOINT_EVERY_S)
     assert "--checkpoint-every" not in records.load_results(root)[c["name"]]["command"]
+
+
+def test_a_run_folder_of_other_settings_is_not_resumed_as_the_cell(tmp_path):
+    root = str(tmp_path)
+    c = {x["name"]: x for x in cells.grid()}["table1-td3-gsp-4-n4"]
+    calls = []
+    running.run_cell(c, root, ticks=100, seeds=3, runner=fake_runner(calls))
+    os.remove(records.cell_path(c, root))  # the record moved aside to train the cell again
+    out = os.path.join(root, c["name"])
+    config_path = os.path.join(out, "config.json")
+    saved = json.load(open(config_path))
+    assert running.folder_changes(out, calls[0]) == {}
+    # Since the run, the preset's route for TD3 changed and the plan took another seed.
+    saved["config"]["env"]["progress_route"] = "shortest_path"
+    saved["seeds"] = 2
+    json.dump(saved, open(config_path, "w"))
+    with pytest.raises(running.StaleRunFolder) as error:
+        running.run_cell(c, root, ticks=100, seeds=3, runner=fake_runner(calls))
+    assert len(calls) == 1  # nothing ran
+    message = str(error.value)
+    assert "env.progress_route shortest_path there, gate_opening today" in message
+    assert "seeds 2 there, 3 today" in message and out in message
+    # the grid's commands say so and exit 2, with no traceback
+    for main, argv in (
+        (cli.main, [c["name"], "--ticks", "100", "--seeds", "3"]),
+        (strong.main, [c["name"]]),
+    ):
+        with pytest.raises(SystemExit) as exited:
+            main(argv + ["--root", root])
+        assert exited.value.code == 2
+    assert len(calls) == 1
+    # A field the run's config lacks counts as its default, as --resume reads it.
+    del saved["config"]["env"]["progress_route"], saved["config"]["td3"]["gamma"]
+    saved["seeds"] = 3
+    json.dump(saved, open(config_path, "w"))
+    assert running.folder_changes(out, calls[0]) == {
+        "env.progress_route": ("straight", "gate_opening")
+    }
 
 
 def test_the_pace_compares_the_cells_run_with_their_estimates():
