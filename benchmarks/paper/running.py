@@ -112,11 +112,18 @@ def folder_changes(out, argv):
     counts as its default, as `--resume` reads it (checkpoint.config_from_dict)."""
     from jaxswarm import checkpoint, run
 
-    with open(os.path.join(out, "config.json")) as f:
-        saved = json.load(f)
+    path = os.path.join(out, "config.json")
+    try:
+        with open(path) as f:
+            saved = json.load(f)
+        was = checkpoint.config_from_dict(TrainConfig, saved["config"]).to_dict()
+        was.update(seeds=saved["seeds"], first_seed=saved["first_seed"])
+    except (OSError, ValueError, KeyError, TypeError) as error:
+        raise StaleRunFolder(
+            f"{path} cannot be read ({error!r}), so the run in {out} cannot be resumed as the "
+            "cell; move the folder aside (or delete it) to train the cell afresh"
+        ) from None
     args = run.build_parser().parse_args(argv)
-    was = checkpoint.config_from_dict(TrainConfig, saved["config"]).to_dict()
-    was.update(seeds=saved["seeds"], first_seed=saved["first_seed"])
     now = dict(run.make_config(args).to_dict(), seeds=args.seeds, first_seed=args.seed)
     was, now = json.loads(json.dumps([_flat(was), _flat(now)]))  # tuples as lists, both sides
     return {

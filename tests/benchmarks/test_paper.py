@@ -117,6 +117,10 @@ def test_a_run_folder_of_other_settings_is_not_resumed_as_the_cell(tmp_path):
             main(argv + ["--root", root])
         assert exited.value.code == 2
     assert len(calls) == 1
+    # nor is a folder whose config cannot be read
+    open(config_path, "w").write('{"config": {"env"')
+    with pytest.raises(running.StaleRunFolder, match="cannot be read"):
+        running.run_cell(c, root, ticks=100, seeds=3, runner=fake_runner(calls))
     # A field the run's config lacks counts as its default, as --resume reads it.
     del saved["config"]["env"]["progress_route"], saved["config"]["td3"]["gamma"]
     saved["seeds"] = 3
