@@ -146,6 +146,18 @@ TD3_SHORTEST_PATH_WHY = (
     "(`config._STRONG_PER_ALGO`) and the grid reruns them"
 )
 
+# The strong preset's GSP cells from while GSP learned from batches of 256 (until 2026-12-25);
+# the grid moves each here as it retrains it.
+GSP_BATCH_256 = os.path.join("benchmarks", "results", "paper_strong_gsp_batch256")
+GSP_BATCH_256_WHY = (
+    "trained while the GSP network learned from batches of 256; with the paper's 100 the "
+    "default run's five seeds (DDQN-GSP, 2 cylinders) scored the same on the validation "
+    "layouts (97.0% against 96.9%, paired +0.1, standard error 0.4) and trained in a third "
+    "less time a chunk (`strong-ddqn-gsp-2-gspbatch100` in benchmarks/README.md's learning "
+    "levers), so the strong preset now gives GSP batches of 100 (`gsp.batch_size`) and the "
+    "grid reruns them"
+)
+
 
 @dataclasses.dataclass(frozen=True)
 class Stage:
@@ -205,6 +217,7 @@ STRONG_HISTORY = (
         "TD3 along the shortest path",
         TD3_SHORTEST_PATH_WHY,
     ),
+    Stage(GSP_BATCH_256, "strong, GSP batch 256 (5 seeds)", "GSP batch 256", GSP_BATCH_256_WHY),
 )
 
 # Cells run at a budget the grid no longer uses, kept as the reason it changed (Table II's).
@@ -320,6 +333,17 @@ def learner_changes(record):
     if preset not in PRESETS or not trained:
         return {}
     return changed_fields(trained, PRESETS[preset](algo=record["algo"]).learner)
+
+
+def gsp_changes(record):
+    """As `learner_changes`, for the GSP network of a GSP cell (other methods train none)."""
+    from jaxswarm.config import PRESETS
+
+    preset = record.get("preset")
+    trained = record.get("config", {}).get("config", {}).get("gsp")
+    if record.get("method") != "gsp" or preset not in PRESETS or not trained:
+        return {}
+    return changed_fields(trained, PRESETS[preset](algo=record["algo"]).gsp)
 
 
 def changed_fields(trained: dict, config) -> dict:

@@ -42,6 +42,7 @@ from benchmarks.paper.records import (
     SUPERSEDED_WHY,
     BusyNotes,
     fmt,
+    gsp_changes,
     learner_changes,
     load_results,
     pace,
@@ -87,6 +88,7 @@ def _stale_lines(results):
     for name, record in sorted(results.items()):
         changes = {
             **learner_changes(record),
+            **{f"gsp.{k}": change for k, change in gsp_changes(record).items()},
             **{f"env.{k}": change for k, change in env_changes(record).items()},
         }
         if changes:

@@ -15,7 +15,13 @@ from benchmarks.paper.cells import (
     scoring_every,
     select_from,
 )
-from benchmarks.paper.records import ROOT, cell_path, changed_fields, learner_changes
+from benchmarks.paper.records import (
+    ROOT,
+    cell_path,
+    changed_fields,
+    gsp_changes,
+    learner_changes,
+)
 from jaxswarm.config import TrainConfig, strong_config
 from jaxswarm.files import write_json_atomically
 
@@ -219,6 +225,7 @@ def from_scratch_command(record):
         f"{record['algo']}.{field}": _set_text(was)
         for field, (was, _) in learner_changes(record).items()
     }
+    undone.update({f"gsp.{k}": _set_text(was) for k, (was, _) in gsp_changes(record).items()})
     c = _cell_of(record, {**record["extra"], **undone})
     config = record["config"]
     ticks = config["config"].get("total_ticks", "?")

@@ -673,6 +673,38 @@ def test_a_records_command_sets_back_the_environment_its_preset_has_changed_sinc
     assert "--set env." not in running.from_scratch_command(record)
 
 
+def test_a_gsp_cells_command_sets_back_the_gsp_settings_its_preset_has_changed_since():
+    import dataclasses
+    import shlex
+
+    from jaxswarm import run
+    from jaxswarm.config import strong_config
+
+    config = strong_config(algo="dqn", method="gsp", obstacles="gate", num_robots=4)
+    trained = json.loads(json.dumps(dataclasses.asdict(config)))
+    trained["gsp"]["batch_size"] = 256
+    record = dict(
+        name="table1-dqn-gsp-gate-n4", part="table1", algo="dqn", method="gsp",
+        obstacles="gate", robots=4, failures=False, extra={}, preset="strong",
+        config={"config": trained, "seeds": 5},
+    )  # fmt: skip
+    assert records.gsp_changes(record) == {"batch_size": (256, 100)}
+    assert (
+        "gsp.batch_size 256 where the preset now has 100"
+        in report._stale_lines({record["name"]: record})[0]
+    )
+    command = running.from_scratch_command(record)
+    assert "--set gsp.batch_size=256" in command
+    rebuilt = run.make_config(run.build_parser().parse_args(shlex.split(command)[3:])).gsp
+    assert json.loads(json.dumps(dataclasses.asdict(rebuilt))) == trained["gsp"]
+    # An IC cell trains no GSP network: its GSP settings are no change to name.
+    ic = dict(record, name="table1-dqn-ic-gate-n4", method="ic")
+    assert records.gsp_changes(ic) == {} and "--set gsp." not in running.from_scratch_command(ic)
+    record["config"]["config"] = json.loads(json.dumps(dataclasses.asdict(config)))
+    assert records.gsp_changes(record) == {}
+    assert "--set gsp." not in running.from_scratch_command(record)
+
+
 def test_a_records_command_scores_as_often_as_it_trained_not_as_the_plan_does_now():
     import dataclasses
 

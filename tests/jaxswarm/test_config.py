@@ -67,3 +67,9 @@ def test_the_strong_preset_gives_td3_its_own_route_and_a_set_still_wins():
     shortest = strong_config(algo="td3", **{"env.progress_route": "shortest_path"})
     assert shortest.env.progress_route == "shortest_path"
     assert shortest.env.observed_proximity == "linear"  # the rest of TD3's environment as all's
+
+
+def test_the_strong_preset_gives_gsp_the_papers_batch_and_fast_keeps_its_own():
+    assert strong_config().gsp.batch_size == 100 == paper_config().gsp.batch_size
+    assert fast_config().gsp.batch_size == 256
+    assert strong_config(**{"gsp.batch_size": 64}).gsp.batch_size == 64  # a --set still wins
