@@ -156,6 +156,8 @@ def _levers_of(config):
         words.append("progress measured along the shortest path round the obstacles")
     if env.get("observed_proximity", "sensor") != "sensor":
         words.append(f"{env['observed_proximity']} ray readings for the policy")
+    if config.get("method") == "gsp" and "batch_size" in config.get("gsp", {}):
+        words.append(f"GSP batches of {config['gsp']['batch_size']}")
     if config.get("policy_ema_tau"):
         words.append("a Polyak-averaged greedy policy")
     if config.get("select_every"):
