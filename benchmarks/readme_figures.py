@@ -238,7 +238,7 @@ def paired_verdict(differences, mine, theirs):
     return f"{measured}: {theirs.upper()} ahead, so the default is due to change"
 
 
-def _why_default_block(strong, levers):
+def _why_default_block(strong, levers, default_run=None):
     """Why the CLI's default algorithm: the strong grid's 2-cylinder GSP cells, and the
     validation layouts' paired comparison that chose it (the test layouts choose nothing)."""
     cells = {a: strong.get(cell("table1", a, "gsp", "2")["name"]) for a in ALGOS}
@@ -290,8 +290,25 @@ def _why_default_block(strong, levers):
             + " / ".join(f"{d:+.1f}" for d in paired(mine, theirs))
             + f" points, {paired_verdict(paired(mine, theirs), DEFAULT_ALGO, 'dqn')}."
         )
-    text += " The default run is the same program as that cell's seed 0 and repeats its scores."
+    text += _default_run_against_its_cell(default_run, cells[DEFAULT_ALGO])
     return _wrap(text)
+
+
+def _default_run_against_its_cell(default_run, cell_record):
+    """Whether the default run repeats its grid cell's seed 0, as it does when both trained the
+    same program: said only where the records show it."""
+    if default_run is None:
+        return ""
+    result = default_run["eval"]
+    mine = [result["per_seed"].get("0"), result.get("per_seed_1000", {}).get("0")]
+    cells = [cell_record["per_seed"].get("0"), cell_record.get("per_seed_1000", {}).get("0")]
+    if mine == cells:
+        return " The default run is the same program as that cell's seed 0 and repeats its scores."
+    return (
+        f" The default run ({_pct(mine[0])}% on the test layouts) no longer repeats that cell's "
+        f"seed 0 ({_pct(cells[0])}%): the preset has changed since the cell trained, and the "
+        "grid has still to train it again."
+    )
 
 
 # The grid's kinds of cell by what they cost, for the README's sentence on the grid's minutes.
@@ -801,7 +818,7 @@ def readme_blocks(
         README_MD: {
             "default-run": _default_run_block(default_run),
             "strong": _strong_block(strong or {}),
-            "why-default": _why_default_block(strong or {}, levers or {}),
+            "why-default": _why_default_block(strong or {}, levers or {}, default_run),
             "grid-cost": _grid_cost_block(results, grid),
             "grid-claims": _grid_claims_block(grid or {}),
             "grid-summary": _grid_summary_block(results),

@@ -276,3 +276,15 @@ def test_the_grid_cost_sentence_sums_todays_grid_and_waits_for_every_cell():
     assert readme_figures._current_grid_cost(grid).startswith(
         f"The grid has run {len(every) - 1} of its {len(every)} cells"
     )
+
+
+def test_the_default_run_is_said_to_repeat_its_cell_only_where_the_records_agree():
+    from benchmarks.readme_figures import _default_run_against_its_cell
+
+    cell = {"per_seed": {"0": 0.94, "1": 0.95}, "per_seed_1000": {"0": 0.964, "1": 0.97}}
+    same = {"eval": {"per_seed": {"0": 0.94}, "per_seed_1000": {"0": 0.964}}}
+    assert "repeats its scores" in _default_run_against_its_cell(same, cell)
+    retrained = {"eval": {"per_seed": {"0": 0.95}, "per_seed_1000": {"0": 0.969}}}
+    said = _default_run_against_its_cell(retrained, cell)
+    assert "repeats" not in said.replace("no longer repeats", "") and "(94%)" in said
+    assert _default_run_against_its_cell(None, cell) == ""
