@@ -272,8 +272,8 @@ def strong_config(**fields) -> TrainConfig:
     than straight at the goal (a training reward only: a gap between cylinders too narrow for
     the payload is no way through; not for TD3, `_STRONG_PER_ALGO`), linear ray readings in the
     policy's observation (a cylinder seen from 2 m, not 0.3; the reward keeps the ARGoS
-    readings), GSP batches of 100, the paper's size, not 256 (GSP learns as well from them in
-    a third less time a chunk), and the run's result is its best greedy policy on 200
+    readings), GSP batches of 100, the paper's size, not 256 (GSP learns as well from them,
+    and a chunk takes a fifth less time), and the run's result is its best greedy policy on 200
     selection layouts, scored every 3 chunks, not its last iterate (TD3's greedy policy can
     collapse in the last 2000 ticks).
     """

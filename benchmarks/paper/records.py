@@ -152,10 +152,10 @@ GSP_BATCH_256 = os.path.join("benchmarks", "results", "paper_strong_gsp_batch256
 GSP_BATCH_256_WHY = (
     "trained while the GSP network learned from batches of 256; with the paper's 100 the "
     "default run's five seeds (DDQN-GSP, 2 cylinders) scored the same on the validation "
-    "layouts (97.0% against 96.9%, paired +0.1, standard error 0.4) and trained in a third "
-    "less time a chunk (`strong-ddqn-gsp-2-gspbatch100` in benchmarks/README.md's learning "
-    "levers), so the strong preset now gives GSP batches of 100 (`gsp.batch_size`) and the "
-    "grid reruns them"
+    "layouts (97.0% against 96.9%, paired +0.1, standard error 0.4), and a chunk took a fifth "
+    "less time (`strong-ddqn-gsp-2-gspbatch100` in benchmarks/README.md's learning levers; "
+    "`python -m benchmarks.gsp_cost`), so the strong preset now gives GSP batches of 100 "
+    "(`gsp.batch_size`) and the grid reruns them"
 )
 
 
