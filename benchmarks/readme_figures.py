@@ -305,9 +305,9 @@ def _default_run_against_its_cell(default_run, cell_record):
     if mine == cells:
         return " The default run is the same program as that cell's seed 0 and repeats its scores."
     return (
-        f" The default run ({_pct(mine[0])}% on the test layouts) no longer repeats that cell's "
-        f"seed 0 ({_pct(cells[0])}%): the preset has changed since the cell trained, and the "
-        "grid has still to train it again."
+        f" The default run ({_pct(mine[0])}% on the test layouts) does not repeat that cell's "
+        f"seed 0 ({_pct(cells[0])}%): the two trained with different settings, so one of them "
+        "is due to be trained again with the preset's."
     )
 
 

@@ -286,5 +286,5 @@ def test_the_default_run_is_said_to_repeat_its_cell_only_where_the_records_agree
     assert "repeats its scores" in _default_run_against_its_cell(same, cell)
     retrained = {"eval": {"per_seed": {"0": 0.95}, "per_seed_1000": {"0": 0.969}}}
     said = _default_run_against_its_cell(retrained, cell)
-    assert "repeats" not in said.replace("no longer repeats", "") and "(94%)" in said
+    assert "repeats" not in said and "does not repeat" in said and "(94%)" in said
     assert _default_run_against_its_cell(None, cell) == ""
