@@ -326,24 +326,26 @@ def learner_changes(record):
     that its preset has changed since the cell trained. A field the cell's record lacks was added
     after it trained, and the code before it did what the field's default does, so it counts as
     that default; a field the preset no longer has is left out."""
-    from jaxswarm.config import PRESETS  # here: reading records needs JAX only for this
-
-    preset = record.get("preset")
-    trained = record.get("config", {}).get("config", {}).get(record["algo"])
-    if preset not in PRESETS or not trained:
-        return {}
-    return changed_fields(trained, PRESETS[preset](algo=record["algo"]).learner)
+    return _preset_changes(record, record["algo"], lambda config: config.learner)
 
 
 def gsp_changes(record):
     """As `learner_changes`, for the GSP network of a GSP cell (other methods train none)."""
-    from jaxswarm.config import PRESETS
+    if record.get("method") != "gsp":
+        return {}
+    return _preset_changes(record, "gsp", lambda config: config.gsp)
+
+
+def _preset_changes(record, section, part_of):
+    """`changed_fields` of the record's config section `section` against `part_of` the config
+    its preset makes today for the record's algorithm; {} for a record without either."""
+    from jaxswarm.config import PRESETS  # here: reading records needs JAX only for this
 
     preset = record.get("preset")
-    trained = record.get("config", {}).get("config", {}).get("gsp")
-    if record.get("method") != "gsp" or preset not in PRESETS or not trained:
+    trained = record.get("config", {}).get("config", {}).get(section)
+    if preset not in PRESETS or not trained:
         return {}
-    return changed_fields(trained, PRESETS[preset](algo=record["algo"]).gsp)
+    return changed_fields(trained, part_of(PRESETS[preset](algo=record["algo"])))
 
 
 def changed_fields(trained: dict, config) -> dict:
