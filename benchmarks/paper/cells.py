@@ -55,10 +55,12 @@ GRID_BUDGET_HOURS = 12.0
 # 92.9 and 94.4% on the validation layouts on 2 cylinders (benchmarks/README.md, lever table);
 # the grid's cells at 20 000 show what the shorter budget costs.
 GRID_TICKS = {"dqn": 60_000, "ddqn": 60_000, "ddpg": 20_000, "td3": 20_000}
-# On the gate DQN and DDQN train twice as long: the curriculum reaches the final opening after
-# about 34 000 ticks, and DQN-IC's scores were still rising at 60 000 (validation 79.8% there,
-# 89.7% at 120 000 for the same seeds: strong-dqn-ic-gate-120k in benchmarks/README.md).
-GATE_TICKS = {"dqn": 120_000, "ddqn": 120_000}
+# On the gate DQN and DDQN train half as long again: the curriculum reaches the final opening
+# after about 34 000 ticks, and DQN-IC's scores were still rising at 60 000 (validation 79.8%
+# there, 89.7% at 120 000 for the same seeds: strong-dqn-ic-gate-120k in benchmarks/README.md).
+# 90 000 learn as much as 120 000 did (DDQN-GSP, seeds 0-2: 95.7% on the validation layouts
+# against 94.9%, strong-ddqn-gsp-gate-90k) and bring the gate's GSP cells within 20 minutes.
+GATE_TICKS = {"dqn": 90_000, "ddqn": 90_000}
 # The gate's curriculum shrinks the opening every `gate_every` episodes (50 in the strong preset),
 # which a 60 000-tick run finishes after about 34 000 ticks. A shorter run shrinks it that much
 # faster, so that it too trains at the test opening at the end: table1-ddpg-ic-gate-n4 at
@@ -273,10 +275,11 @@ def select_from(c, ticks):
 def scoring_every(chunks, algo, ticks):
     """Chunks between scorings of a run of `ticks`: `chunks` at its algorithm's GRID_TICKS, and
     as many scorings, not more, in a run k times as long (the gate's, the paper budget's), since
-    an evaluation costs the same whenever it comes."""
+    an evaluation costs the same whenever it comes: k rounded up, so the gate's 1.5 times the
+    grid's ticks are scored every 6 chunks, not every 3."""
     if not isinstance(ticks, int):  # an old record's command with its ticks unknown
         return chunks
-    return chunks * max(1, ticks // GRID_TICKS[algo])
+    return chunks * max(1, -(-ticks // GRID_TICKS[algo]))
 
 
 def cell_ticks(c, ticks=None):

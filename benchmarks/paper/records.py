@@ -158,6 +158,17 @@ GSP_BATCH_256_WHY = (
     "(`gsp.batch_size`) and the grid reruns them"
 )
 
+# The DQN and DDQN gate cells from while the grid trained them 120 000 ticks (until
+# 2026-12-25); the grid moves each here as it retrains it.
+GATE_120K = os.path.join("benchmarks", "results", "paper_strong_gate_120k")
+GATE_120K_WHY = (
+    "trained for 120 000 ticks; DDQN-GSP learned as much in 90 000 (seeds 0-2: 95.7% on the "
+    "validation layouts against 94.9%, `strong-ddqn-gsp-gate-90k` in benchmarks/README.md's "
+    "learning levers), which brings the gate's GSP cells within 20 minutes, so the grid's DQN "
+    "and DDQN gate cells now train 90 000 ticks (`benchmarks.paper.cells.GATE_TICKS`) and the "
+    "grid reruns them"
+)
+
 
 @dataclasses.dataclass(frozen=True)
 class Stage:
@@ -218,6 +229,9 @@ STRONG_HISTORY = (
         TD3_SHORTEST_PATH_WHY,
     ),
     Stage(GSP_BATCH_256, "strong, GSP batch 256 (5 seeds)", "GSP batch 256", GSP_BATCH_256_WHY),
+    Stage(
+        GATE_120K, "strong, gate at 120 000 ticks (5 seeds)", "Gate at 120 000 ticks", GATE_120K_WHY
+    ),
 )
 
 # Cells run at a budget the grid no longer uses, kept as the reason it changed (Table II's).
@@ -334,6 +348,17 @@ def gsp_changes(record):
     if record.get("method") != "gsp":
         return {}
     return _preset_changes(record, "gsp", lambda config: config.gsp)
+
+
+def ticks_changes(record):
+    """{"ticks": (the cell's ticks, the grid's now)} where the grid has changed the training
+    ticks of the record's cell since it trained (the gate's DQN and DDQN cells on 2026-12-25);
+    {} for a cell the grid no longer has or a record without its ticks."""
+    planned = {c["name"]: c["ticks"] for c in cells.grid()}.get(record.get("name"))
+    trained = record.get("ticks")
+    if planned is None or trained is None or trained == planned:
+        return {}
+    return {"ticks": (trained, planned)}
 
 
 def _preset_changes(record, section, part_of):

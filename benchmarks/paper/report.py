@@ -47,6 +47,7 @@ from benchmarks.paper.records import (
     load_results,
     pace,
     scripted_rates,
+    ticks_changes,
 )
 from benchmarks.paper.running import env_changes, from_scratch_command
 from jaxswarm.files import write_text_atomically
@@ -83,7 +84,7 @@ def _budget_lines(results):
 
 def _stale_lines(results):
     """The cells whose learner or environment settings their preset has changed since they
-    trained, grouped by the change."""
+    trained, or whose ticks the grid has, grouped by the change."""
     groups = {}
     for name, record in sorted(results.items()):
         changes = {
@@ -91,17 +92,19 @@ def _stale_lines(results):
             **{f"gsp.{k}": change for k, change in gsp_changes(record).items()},
             **{f"env.{k}": change for k, change in env_changes(record).items()},
         }
-        if changes:
-            said = ", ".join(
-                f"{k} {was} where the preset now has {now}" for k, (was, now) in changes.items()
-            )
-            groups.setdefault(said, []).append(name)
+        said = [f"{k} {was} where the preset now has {now}" for k, (was, now) in changes.items()]
+        said += [
+            f"{was} ticks where the grid now has {now}"
+            for was, now in ticks_changes(record).values()
+        ]
+        if said:
+            groups.setdefault(", ".join(said), []).append(name)
     if not groups:
         return []
     count = sum(len(names) for names in groups.values())
     return [
         f"{count} {'cell' if count == 1 else 'cells'} trained with settings "
-        "their preset has changed since, and not trained again yet: "
+        "their preset or the grid has changed since, and not trained again yet: "
         + "; ".join(f"{', '.join(names)} ({said})" for said, names in groups.items())
         + "."
     ]

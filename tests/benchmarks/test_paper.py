@@ -228,9 +228,9 @@ def test_a_long_cell_is_scored_as_often_as_a_grid_length_one():
 
     by_name = {c["name"]: c for c in cells.grid()}
     cylinders, gate = by_name["table1-dqn-ic-2-n4"], by_name["table1-dqn-ic-gate-n4"]
-    assert gate["ticks"] == 2 * cylinders["ticks"]
-    # Every 3 chunks at 60 000 ticks (the preset's own select_every, so not on the command);
-    # every 6 at 120 000: ten scorings each.
+    assert 2 * gate["ticks"] == 3 * cylinders["ticks"]
+    # Every 3 chunks at 60 000 ticks (the preset's own select_every, so not on the command):
+    # ten scorings; every 6 at 90 000, not 3, which would score it 15 times.
     assert settings(cylinders) == {"eval_every": "3"}
     assert settings(gate) == {"eval_every": "6", "select_every": "6"}
     assert settings(by_name["table1-td3-ic-gate-n4"]) == {
@@ -238,15 +238,16 @@ def test_a_long_cell_is_scored_as_often_as_a_grid_length_one():
         "select_every": "1",
         "gate_every": "17",
     }
-    assert settings(by_name["paper_budget-dqn-ic-2-n4"]) == {"eval_every": "48"}
+    # 1 000 000 ticks are 16.7 times 60 000: every 51 chunks, 9 scorings and the last.
+    assert settings(by_name["paper_budget-dqn-ic-2-n4"]) == {"eval_every": "51"}
     for name in ("table2-td3-gsp-4-n8-fail", "control-td3-gk-2-n8"):
         expected = {"eval_every": "3", "select_every": "1", "select_from": "10000"}
         assert settings(by_name[name]) == expected
-    # The estimate charges the longer run's extra ticks for training, not for more scorings.
-    assert cells.scored_episodes(gate) == cells.scored_episodes(cylinders)
-    extra = cells.SECONDS_PER_TICK[("strong", "dqn", "ic")] * cylinders["ticks"] * 5
+    # The estimate charges the longer run's extra ticks for training, and no more scorings.
+    assert cells.scored_episodes(gate) < cells.scored_episodes(cylinders)
+    extra = cells.SECONDS_PER_TICK[("strong", "dqn", "ic")] * (gate["ticks"] - 60_000) * 5
     short, long = cells.estimate_seconds(cylinders), cells.estimate_seconds(gate)
-    assert long - short == pytest.approx(extra)
+    assert extra - 60 < long - short < extra
 
 
 def test_ddqn_is_estimated_at_its_own_rate_where_it_has_one():
@@ -277,8 +278,8 @@ def test_the_estimate_counts_the_episodes_each_scoring_plays():
     assert cells.scored_episodes(td3) == 10 * 200 + 4 * 100 + 100 + 1000 + 100
     # DQN, 60k ticks: 30 chunks, selected and tested every 3rd.
     assert cells.scored_episodes(by_name["table1-dqn-ic-2-n4"]) == 10 * 200 + 10 * 100 + 1200
-    # The paper preset selects nothing: 500 chunks tested every 48th and after the last.
-    assert cells.scored_episodes(by_name["paper_budget-dqn-ic-2-n4"]) == 11 * 100 + 1100
+    # The paper preset selects nothing: 500 chunks tested every 51st and after the last.
+    assert cells.scored_episodes(by_name["paper_budget-dqn-ic-2-n4"]) == 10 * 100 + 1100
     # Eight robots score the selection layouts from tick 10 000 on (the 5th chunk to the 10th),
     # each episode at a higher price.
     for name in ("table2-td3-ic-2-n8-fail", "control-td3-ic-2-n8"):
@@ -583,6 +584,17 @@ def test_a_short_gate_cell_paces_its_curriculum_to_reach_the_test_opening():
     assert curriculum("table1-dqn-ic-gate-n4") == []
     assert curriculum("table1-td3-ic-2-n4") == []
     assert cells.gate_every(30_000) == 25 and cells.gate_every(1) == 1
+
+
+def test_a_cell_the_grid_now_trains_for_other_ticks_is_named_with_them():
+    record = {"name": "table1-dqn-ic-gate-n4", "algo": "dqn", "preset": "strong"}
+    record["ticks"] = 120_000
+    assert records.ticks_changes(record) == {"ticks": (120_000, cells.GATE_TICKS["dqn"])}
+    line = report._stale_lines({record["name"]: record})[0]
+    assert "table1-dqn-ic-gate-n4 (120000 ticks where the grid now has 90000)" in line
+    record["ticks"] = cells.GATE_TICKS["dqn"]
+    assert records.ticks_changes(record) == {}
+    assert report._stale_lines({record["name"]: record}) == []
 
 
 def test_a_cell_whose_preset_changed_its_learner_since_is_named_with_the_change():
