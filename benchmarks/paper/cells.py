@@ -58,8 +58,9 @@ GRID_TICKS = {"dqn": 60_000, "ddqn": 60_000, "ddpg": 20_000, "td3": 20_000}
 # On the gate DQN and DDQN train half as long again: the curriculum reaches the final opening
 # after about 34 000 ticks, and DQN-IC's scores were still rising at 60 000 (validation 79.8%
 # there, 89.7% at 120 000 for the same seeds: strong-dqn-ic-gate-120k in benchmarks/README.md).
-# 90 000 learn as much as 120 000 did (DDQN-GSP, seeds 0-2: 95.7% on the validation layouts
-# against 94.9%, strong-ddqn-gsp-gate-90k) and bring the gate's GSP cells within 20 minutes.
+# 90 000 learned as much as 120 000 on the validation layouts (DDQN-GSP, seeds 0-2: 95.7%
+# against 94.9%, strong-ddqn-gsp-gate-90k) and bring the gate's GSP cells within 20 minutes;
+# the four cells retrained with them scored a point or two lower on the test sets.
 GATE_TICKS = {"dqn": 90_000, "ddqn": 90_000}
 # The gate's curriculum shrinks the opening every `gate_every` episodes (50 in the strong preset),
 # which a 60 000-tick run finishes after about 34 000 ticks. A shorter run shrinks it that much

@@ -162,11 +162,11 @@ GSP_BATCH_256_WHY = (
 # 2026-12-25); the grid moves each here as it retrains it.
 GATE_120K = os.path.join("benchmarks", "results", "paper_strong_gate_120k")
 GATE_120K_WHY = (
-    "trained for 120 000 ticks; DDQN-GSP learned as much in 90 000 (seeds 0-2: 95.7% on the "
-    "validation layouts against 94.9%, `strong-ddqn-gsp-gate-90k` in benchmarks/README.md's "
-    "learning levers), which brings the gate's GSP cells within 20 minutes, so the grid's DQN "
-    "and DDQN gate cells now train 90 000 ticks (`benchmarks.paper.cells.GATE_TICKS`) and the "
-    "grid reruns them"
+    "trained for 120 000 ticks; on the validation layouts DDQN-GSP learned as much in 90 000 "
+    "(seeds 0-2: 95.7% against 94.9%, `strong-ddqn-gsp-gate-90k` in benchmarks/README.md's "
+    "learning levers), and at 120 000 the gate's GSP cells took over 20 minutes, so the grid's "
+    "DQN and DDQN gate cells now train 90 000 ticks (`benchmarks.paper.cells.GATE_TICKS`) and "
+    "the grid reruns them"
 )
 
 
