@@ -220,7 +220,7 @@ def test_each_cell_trains_its_own_ticks_seeds_and_preset(tmp_path):
     assert calls[1][calls[1].index("--preset") + 1] == "strong"
 
 
-def test_a_long_cell_is_scored_as_often_as_a_grid_length_one():
+def test_a_long_cell_is_scored_no_more_often_than_a_grid_length_one():
     def settings(c):
         argv = running.cell_argv(c, c["ticks"], c["seeds"], "out")
         pairs = [argv[i + 1] for i, a in enumerate(argv) if a == "--set"]
