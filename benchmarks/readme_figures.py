@@ -700,6 +700,18 @@ def _pct1(rate):
     return "-" if rate is None else f"{100 * rate:.1f}%"
 
 
+def _gap_from_noise_alone(record, draws=4000):
+    """The worst seed's "final - best" (points) that sampling noise alone gives a policy that
+    never changed: each seed scores its 1000-layout rate, on as many layouts as the test set, at
+    its final test and at each evaluation of the second half of training (mean over draws)."""
+    rates = np.array(list(record.get("per_seed_1000", record["per_seed"]).values()))
+    evaluations = sum(point["tick"] >= record["ticks"] / 2 for point in record["curve"])
+    shape = (draws, len(rates), evaluations + 1)  # [..., 0] is the final test
+    scores = np.random.default_rng(0).binomial(record["episodes"], rates[:, None], shape)
+    gaps = (scores[..., 0] - scores.max(axis=-1)) / record["episodes"]
+    return 100 * gaps.min(axis=-1).mean()
+
+
 def _strong_block(strong):
     """The strong preset's cells against scripted and the paper's TD3-GSP."""
     if not strong:
@@ -710,10 +722,11 @@ def _strong_block(strong):
     lines = [
         "| cell | obstacles | per seed, 100 test layouts | mean | scripted | paper TD3-GSP "
         "| per seed, 1000 layouts | mean | scripted | every seed above scripted "
-        "| final - best (points) | training (min) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| final - best (points) | noise alone (points) | training (min) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     commands, busy = [], BusyNotes()  # times measured on a busy machine say so
+    beyond_noise = []  # cells whose worst drop is larger than noise alone gives
     for name, r in strong.items():
         per_100 = list(r["per_seed"].values())
         per_1000 = list(r.get("per_seed_1000", {}).values())
@@ -725,6 +738,12 @@ def _strong_block(strong):
             100 * (final - max([p["per_seed"][i] for p in r["curve"]] + [final]))
             for i, final in enumerate(per_100)
         ]
+        noise = _gap_from_noise_alone(r)
+        if round(min(gaps)) < round(noise):
+            beyond_noise.append(
+                f"{r['algo'].upper()}-{r['method'].upper()} on {_OBSTACLE_WORDS[r['obstacles']]} "
+                f"({min(gaps):.0f} against {noise:.0f})"
+            )
         lines.append(
             f"| {r['algo'].upper()}-{r['method'].upper()} | {_OBSTACLE_WORDS[r['obstacles']]} | "
             + " / ".join(_pct(v) for v in per_100)
@@ -733,13 +752,29 @@ def _strong_block(strong):
             + " / ".join(f"{100 * v:.1f}" for v in per_1000)
             + f"% | {_pct1(r.get('success_rate_1000'))} | "
             + f"{_pct1(r.get('scripted_success_rate_1000'))} | {'yes' if above else 'no'} | "
-            + f"{min(gaps):.0f} | {r['train_wall_s'] / 60:.1f}{busy.mark(r)} |"
+            + f"{min(gaps):.0f} | {noise:.0f} | "
+            + f"{r['train_wall_s'] / 60:.1f}{busy.mark(r)} |"
         )
         commands.append(f"- {name}: `{from_scratch_command(r)}`")
     footnotes = "".join(f"\n\n{line}" for line in busy.footnotes())
     return (
         "\n".join(lines)
         + footnotes
+        + '\n\n"final - best" is the worst seed\'s drop from its best test evaluation during '
+        'training to its reported policy\'s test score. "noise alone" is the same figure for '
+        "policies that never changed, from sampling noise only: each seed scoring its 1000-layout "
+        "rate on 100 layouts at its final test and at each evaluation of the second half of "
+        "training (the mean of 4000 simulated runs). A drop no larger than it is what 100 layouts "
+        "cannot tell from no drop. "
+        + (
+            f"{len(strong) - len(beyond_noise)} of the {len(strong)} cells drop no further "
+            "than noise alone; "
+            + (
+                "the others: " + ", ".join(beyond_noise) + "."
+                if beyond_noise
+                else "none drops further."
+            )
+        )
         + f"\n\nFrom `{STRONG}/<cell>.json`, the paper grid's Table I cells, written by "
         "`python -m benchmarks.strong` (the same as `python -m benchmarks.paper table1`; a cell "
         "first trained under `benchmarks/results/strong/` says so in `moved_from`); each cell's "

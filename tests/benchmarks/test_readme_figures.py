@@ -288,3 +288,16 @@ def test_the_default_run_is_said_to_repeat_its_cell_only_where_the_records_agree
     said = _default_run_against_its_cell(retrained, cell)
     assert "repeats" not in said and "does not repeat" in said and "(94%)" in said
     assert _default_run_against_its_cell(None, cell) == ""
+
+
+def test_the_noise_alone_gap_counts_the_second_half_evaluations_and_is_zero_for_a_sure_policy():
+    # One seed, one test episode at rate 0.5, one evaluation in the second half: the final test
+    # falls below that evaluation when it fails and the evaluation succeeds, a quarter of the time.
+    curve = [{"tick": 10, "per_seed": [1.0]}, {"tick": 60, "per_seed": [1.0]}]
+    record = {"per_seed_1000": {"0": 0.5}, "per_seed": {"0": 0.0}, "episodes": 1, "ticks": 100}
+    record["curve"] = curve
+    assert abs(readme_figures._gap_from_noise_alone(record) + 25) < 3
+    sure = dict(record, per_seed_1000={"0": 1.0, "1": 1.0})
+    assert readme_figures._gap_from_noise_alone(sure) == 0
+    many = dict(record, curve=[{"tick": 50 + t, "per_seed": [1.0]} for t in range(5)])
+    assert readme_figures._gap_from_noise_alone(many) < -40  # fails and some evaluation succeeds
