@@ -712,7 +712,34 @@ def _gap_from_noise_alone(record, draws=4000):
     return 100 * gaps.min(axis=-1).mean()
 
 
-def _strong_block(strong):
+def _selection_gain_sentence(levers):
+    """What choosing on the selection layouts gains over the last iterate, by algorithm, on the
+    validation layouts of every lever run that scored both."""
+    gains = {}  # algo -> [chosen - last iterate] over seeds, points
+    for run in levers.values():
+        valid = run["validation"]
+        last = valid.get("per_seed_last_iterate", {})
+        for seed, chosen in valid.get("per_seed", {}).items():
+            if seed in last:
+                gains.setdefault(run["eval"]["algo"], []).append(100 * (chosen - last[seed]))
+    if not gains:
+        return ""
+    parts = [
+        f"{algo.upper()} {np.mean(gains[algo]):+.1f} (standard error "
+        f"{np.std(gains[algo], ddof=1) / np.sqrt(len(gains[algo])):.1f}, {len(gains[algo])} seeds)"
+        for algo in ALGOS
+        if len(gains.get(algo, ())) > 1
+    ]
+    return (
+        "On the validation layouts, disjoint from the selection and test sets, a seed's chosen "
+        "policy's score minus its own last iterate's, averaged over the seeds of every lever run "
+        'that scored both (benchmarks/README.md, "Learning levers"), in points: '
+        + ", ".join(parts)
+        + "."
+    )
+
+
+def _strong_block(strong, levers=None):
     """The strong preset's cells against scripted and the paper's TD3-GSP."""
     if not strong:
         return (
@@ -775,6 +802,7 @@ def _strong_block(strong):
                 else "none drops further."
             )
         )
+        + (f" {_selection_gain_sentence(levers)}" if levers else "")
         + f"\n\nFrom `{STRONG}/<cell>.json`, the paper grid's Table I cells, written by "
         "`python -m benchmarks.strong` (the same as `python -m benchmarks.paper table1`; a cell "
         "first trained under `benchmarks/results/strong/` says so in `moved_from`); each cell's "
@@ -852,7 +880,7 @@ def readme_blocks(
     return {
         README_MD: {
             "default-run": _default_run_block(default_run),
-            "strong": _strong_block(strong or {}),
+            "strong": _strong_block(strong or {}, levers or {}),
             "why-default": _why_default_block(strong or {}, levers or {}, default_run),
             "grid-cost": _grid_cost_block(results, grid),
             "grid-claims": _grid_claims_block(grid or {}),
@@ -862,7 +890,7 @@ def readme_blocks(
             "scripted": _scripted_block(results, scripted_run),
             "three-seeds": _three_seeds_block(results, superseded),
             "gsp-forms": _gsp_forms_block(gsp_forms),
-            "strong": _strong_block(strong or {}),
+            "strong": _strong_block(strong or {}, levers or {}),
             "levers": _levers_block(levers or {}),
             "ctce": "\n".join(ctce_lines(ctce or {}, grid or {})),
             "sim-to-sim": "\n".join(sim_to_sim_lines(sim_to_sim or {})),

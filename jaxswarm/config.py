@@ -273,9 +273,9 @@ def strong_config(**fields) -> TrainConfig:
     the payload is no way through; not for TD3, `_STRONG_PER_ALGO`), linear ray readings in the
     policy's observation (a cylinder seen from 2 m, not 0.3; the reward keeps the ARGoS
     readings), GSP batches of 100, the paper's size, not 256 (GSP learns as well from them,
-    and a chunk takes a fifth less time), and the run's result is its best greedy policy on 200
-    selection layouts, scored every 3 chunks, not its last iterate (TD3's greedy policy can
-    collapse in the last 2000 ticks).
+    and a chunk takes a fifth less time; not for DDPG, `_STRONG_PER_ALGO`), and the run's
+    result is its best greedy policy on 200 selection layouts, scored every 3 chunks, not its
+    last iterate (TD3's greedy policy can collapse in the last 2000 ticks).
     """
     base = fast_config(
         n_step=3,
@@ -307,8 +307,14 @@ def strong_config(**fields) -> TrainConfig:
 # (benchmarks/README.md, "Learning levers"). TD3 heads straight at the goal, through the gate's
 # opening: with the shortest path round the cylinders, TD3-GSP on 4 cylinders scored 8 points
 # lower over 3 paired seeds (strong-td3-gsp-4-gate-route), where DQN-IC scored 1.75 higher
-# over ten. On the gate the two routes are one.
-_STRONG_PER_ALGO = {"td3": {"env.progress_route": "gate_opening"}}
+# over ten. On the gate the two routes are one. DDPG's GSP network keeps batches of 256: DDPG
+# trains a third of DQN's ticks, and at 100 two of DDPG-GSP's five seeds on 4 cylinders collapsed
+# (7.2 points lower on average, strong-ddpg-gsp-4-gspbatch256 and -s34); TD3-GSP on the gate
+# scored the same at both (strong-td3-gsp-gate-gspbatch256 and -s34), so it takes the cheaper 100.
+_STRONG_PER_ALGO = {
+    "td3": {"env.progress_route": "gate_opening"},
+    "ddpg": {"gsp.batch_size": 256},
+}
 
 
 def paper_config(**fields) -> TrainConfig:

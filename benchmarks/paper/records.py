@@ -170,6 +170,20 @@ GATE_120K_WHY = (
 )
 
 
+# DDPG's GSP cells from while the strong preset gave DDPG's GSP network batches of 100 too
+# (2026-12-25); the grid moves each here as it retrains it, or restores its batch-256 record.
+DDPG_GSP_BATCH_100 = os.path.join("benchmarks", "results", "paper_strong_ddpg_gsp_batch100")
+DDPG_GSP_BATCH_100_WHY = (
+    "trained while DDPG's GSP network learned from batches of 100 as every other algorithm's; "
+    "two of DDPG-GSP's five seeds on 4 cylinders collapsed with them, and on the validation "
+    "layouts the five scored 84.1% at 256 against 76.8% at 100 (paired +7.2, standard error "
+    "4.0, `strong-ddpg-gsp-4-gspbatch256` and `-s34` in benchmarks/README.md's learning "
+    "levers), so the strong preset gives DDPG's GSP network batches of 256 again "
+    "(`config._STRONG_PER_ALGO`); the lever's five seeds repeated the cell's batch-256 record "
+    "exactly, and the grid restored it"
+)
+
+
 @dataclasses.dataclass(frozen=True)
 class Stage:
     """A step of the strong grid's history: cells kept in `folder`, shown in their own column
@@ -231,6 +245,12 @@ STRONG_HISTORY = (
     Stage(GSP_BATCH_256, "strong, GSP batch 256 (5 seeds)", "GSP batch 256", GSP_BATCH_256_WHY),
     Stage(
         GATE_120K, "strong, gate at 120 000 ticks (5 seeds)", "Gate at 120 000 ticks", GATE_120K_WHY
+    ),
+    Stage(
+        DDPG_GSP_BATCH_100,
+        "strong, DDPG's GSP batch 100 (5 seeds)",
+        "DDPG's GSP batch 100",
+        DDPG_GSP_BATCH_100_WHY,
     ),
 )
 

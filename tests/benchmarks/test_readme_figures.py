@@ -301,3 +301,23 @@ def test_the_noise_alone_gap_counts_the_second_half_evaluations_and_is_zero_for_
     assert readme_figures._gap_from_noise_alone(sure) == 0
     many = dict(record, curve=[{"tick": 50 + t, "per_seed": [1.0]} for t in range(5)])
     assert readme_figures._gap_from_noise_alone(many) < -40  # fails and some evaluation succeeds
+
+
+def test_the_selection_gain_averages_chosen_minus_last_iterate_per_algorithm():
+    def lever(algo, chosen, last):
+        return {
+            "eval": {"algo": algo},
+            "validation": {"per_seed": chosen, "per_seed_last_iterate": last},
+        }
+
+    levers = {
+        "a": lever("dqn", {"0": 0.90, "1": 0.80}, {"0": 0.88, "1": 0.80}),
+        "b": lever("dqn", {"0": 0.70}, {"0": 0.66}),
+        "c": lever("td3", {"0": 0.5, "1": 0.6}, {"0": 0.4}),  # seed 1 has no last iterate
+        "d": lever("ddqn", {"0": 0.5}, {}),
+    }
+    sentence = readme_figures._selection_gain_sentence(levers)
+    # DQN: +2, 0, +4 points: mean +2.0, standard error 2 / sqrt(3) = 1.15
+    assert "DQN +2.0 (standard error 1.2, 3 seeds)" in sentence
+    assert "TD3" not in sentence and "DDQN" not in sentence  # one seed, or none, says nothing
+    assert readme_figures._selection_gain_sentence({"d": levers["d"]}) == ""

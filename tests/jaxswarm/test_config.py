@@ -69,7 +69,11 @@ def test_the_strong_preset_gives_td3_its_own_route_and_a_set_still_wins():
     assert shortest.env.observed_proximity == "linear"  # the rest of TD3's environment as all's
 
 
-def test_the_strong_preset_gives_gsp_the_papers_batch_and_fast_keeps_its_own():
+def test_the_strong_preset_gives_gsp_the_papers_batch_but_for_ddpg_and_fast_keeps_its_own():
     assert strong_config().gsp.batch_size == 100 == paper_config().gsp.batch_size
+    assert (
+        strong_config(algo="dqn").gsp.batch_size == 100 == strong_config(algo="td3").gsp.batch_size
+    )
+    assert strong_config(algo="ddpg").gsp.batch_size == 256  # DDPG's GSP collapsed at 100
     assert fast_config().gsp.batch_size == 256
     assert strong_config(**{"gsp.batch_size": 64}).gsp.batch_size == 64  # a --set still wins
