@@ -791,8 +791,10 @@ def _strong_block(strong, levers=None):
         'training to its reported policy\'s test score. "noise alone" is the same figure for '
         "policies that never changed, from sampling noise only: each seed scoring its 1000-layout "
         "rate on 100 layouts at its final test and at each evaluation of the second half of "
-        "training (the mean of 4000 simulated runs). A drop no larger than it is what 100 layouts "
-        "cannot tell from no drop. "
+        "training, each evaluation's 100 outcomes drawn anew (the mean of 4000 simulated runs). "
+        "A drop no larger than it is what 100 layouts cannot tell from no drop; where successive "
+        "policies fail on the same layouts, their evaluations vary less than such draws, and the "
+        "figure overstates the noise. "
         + (
             f"{len(strong) - len(beyond_noise)} of the {len(strong)} cells drop no further "
             "than noise alone; "
