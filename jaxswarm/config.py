@@ -309,8 +309,9 @@ def strong_config(**fields) -> TrainConfig:
 # lower over 3 paired seeds (strong-td3-gsp-4-gate-route), where DQN-IC scored 1.75 higher
 # over ten. On the gate the two routes are one. DDPG's GSP network keeps batches of 256: DDPG
 # trains a third of DQN's ticks, and at 100 two of DDPG-GSP's five seeds on 4 cylinders collapsed
-# (7.2 points lower on average, strong-ddpg-gsp-4-gspbatch256 and -s34); TD3-GSP on the gate
-# scored the same at both (strong-td3-gsp-gate-gspbatch256 and -s34), so it takes the cheaper 100.
+# (7.2 points lower on average, strong-ddpg-gsp-4-gspbatch256 and -s34); TD3-GSP scored about the
+# same at both (+1.0 on the gate, +2.5 on 4 cylinders, five seeds each: strong-td3-gsp-gate-
+# gspbatch256 and -s34, strong-td3-gsp-4-gspbatch256), so it takes the cheaper 100.
 _STRONG_PER_ALGO = {
     "td3": {"env.progress_route": "gate_opening"},
     "ddpg": {"gsp.batch_size": 256},
