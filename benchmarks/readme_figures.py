@@ -795,15 +795,9 @@ def _strong_block(strong, levers=None):
         "A drop no larger than it is what 100 layouts cannot tell from no drop; where successive "
         "policies fail on the same layouts, their evaluations vary less than such draws, and the "
         "figure overstates the noise. "
-        + (
-            f"{len(strong) - len(beyond_noise)} of the {len(strong)} cells drop no further "
-            "than noise alone; "
-            + (
-                "the others: " + ", ".join(beyond_noise) + "."
-                if beyond_noise
-                else "none drops further."
-            )
-        )
+        + f"{len(strong) - len(beyond_noise)} of the {len(strong)} cells drop no further "
+        "than noise alone; "
+        + (f"the others: {', '.join(beyond_noise)}." if beyond_noise else "none drops further.")
         + (f" {_selection_gain_sentence(levers)}" if levers else "")
         + f"\n\nFrom `{STRONG}/<cell>.json`, the paper grid's Table I cells, written by "
         "`python -m benchmarks.strong` (the same as `python -m benchmarks.paper table1`; a cell "
