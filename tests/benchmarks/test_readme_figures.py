@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from benchmarks import readme_figures
-from benchmarks.paper import beyond, cells, report
+from benchmarks.paper import beyond, cells, records, report
 from jaxswarm import run
 
 REPO = Path(__file__).resolve().parents[2]
@@ -187,6 +187,22 @@ def test_the_paired_verdict_follows_the_differences_not_a_fixed_sentence():
     )
     behind = readme_figures.paired_verdict([-1.5, -2.0, -1.8, -2.2, -1.6], "ddqn", "dqn")
     assert behind.endswith("DQN ahead, so the default is due to change")
+
+
+def test_the_readmes_table_of_preset_changes_names_every_stage_and_only_real_levers():
+    # The hand table beside the strong block must grow with records.STRONG_HISTORY, and each
+    # lever it cites must be a committed lever run.
+    with open(readme_figures.README_MD) as f:
+        text = f.read()
+    section = text.split("## The strong preset on Table I")[1].split("<!-- strong:")[0]
+    rows = [line for line in section.split("\n") if line.startswith("| ")]
+    folders = " ".join(row.split(" | ")[-1] for row in rows)
+    for stage in records.STRONG_HISTORY:
+        assert f"`{os.path.basename(stage.folder)}/`" in folders, stage.folder
+    cited = re.findall(r"`(strong-[a-z0-9-]+)`", " ".join(row.split(" | ")[1] for row in rows))
+    assert len(cited) > 10  # the pattern still finds them
+    lever_root = os.path.join("benchmarks", "results", "levers")
+    assert [name for name in cited if not os.path.isdir(os.path.join(lever_root, name))] == []
 
 
 def test_readme_quotes_no_percentage_outside_its_generated_blocks():
