@@ -266,8 +266,9 @@ def strong_config(**fields) -> TrainConfig:
     DQN and DDQN learning rate of 1e-3 instead of 3e-4), 60k
     ticks, so that the gate's curriculum reaches its final opening with half the run left,
     constant learning rates for TD3 (it is still learning when its shorter grid budget ends),
-    a hinge on TD3's pre-tanh actions past 3 (an actor pinned at the wheel bound hears almost
-    nothing from its critic; the hinge pulls it back and leaves any other actor alone),
+    TD3 exploration noise of 0.3 of the bound instead of 0.2 (it learns sooner), a hinge on
+    TD3's pre-tanh actions past 3 (an actor pinned at the wheel bound hears almost nothing from
+    its critic; the hinge pulls it back and leaves any other actor alone),
     progress along the shortest path round every cylinder and through the gate's opening rather
     than straight at the goal (a training reward only: a gap between cylinders too narrow for
     the payload is no way through; not for TD3, `_STRONG_PER_ALGO`), linear ray readings in the
@@ -290,6 +291,9 @@ def strong_config(**fields) -> TrainConfig:
             "ddpg.critic_layer_norm": True,
             "td3.critic_layer_norm": True,
             "td3.lr_anneal": False,
+            # wider exploration: TD3-GSP on 4 cylinders, five paired seeds, +5.1 points on the
+            # validation layouts, every seed ahead (strong-td3-gsp-4-std03; 0.1 lost 5)
+            "td3.gaussian_std": 0.3,
             # the actor hinge: pulls back only actions within 0.5% of the wheel bound
             "td3.actor_preactivation_penalty": 1e-3,
             "td3.actor_preactivation_margin": 3.0,

@@ -184,6 +184,18 @@ DDPG_GSP_BATCH_100_WHY = (
 )
 
 
+# TD3's cells from while the strong preset explored with Gaussian noise of 0.2 of the bound
+# (until 2026-12-25); the grid moves each here as it retrains it.
+TD3_STD_02 = os.path.join("benchmarks", "results", "paper_strong_td3_std02")
+TD3_STD_02_WHY = (
+    "trained while TD3 explored with Gaussian noise of 0.2 of the wheel bound; with 0.3 TD3-GSP "
+    "on 4 cylinders scored 86.2% on the validation layouts against 81.1% for the same five "
+    "seeds (paired +5.1, standard error 1.8, every seed ahead: `strong-td3-gsp-4-std03` in "
+    "benchmarks/README.md's learning levers), and learned sooner, so the strong preset now "
+    "gives TD3 0.3 (`td3.gaussian_std`) and the grid reruns them"
+)
+
+
 @dataclasses.dataclass(frozen=True)
 class Stage:
     """A step of the strong grid's history: cells kept in `folder`, shown in their own column
@@ -251,6 +263,9 @@ STRONG_HISTORY = (
         "strong, DDPG's GSP batch 100 (5 seeds)",
         "DDPG's GSP batch 100",
         DDPG_GSP_BATCH_100_WHY,
+    ),
+    Stage(
+        TD3_STD_02, "strong, TD3 exploring at 0.2 (5 seeds)", "TD3 exploring at 0.2", TD3_STD_02_WHY
     ),
 )
 

@@ -69,6 +69,13 @@ def test_the_strong_preset_gives_td3_its_own_route_and_a_set_still_wins():
     assert shortest.env.observed_proximity == "linear"  # the rest of TD3's environment as all's
 
 
+def test_the_strong_preset_widens_td3s_exploration_only():
+    assert strong_config(algo="td3").td3.gaussian_std == 0.3  # strong-td3-gsp-4-std03
+    assert strong_config(algo="ddpg").ddpg.gaussian_std == 0.2  # not measured for DDPG yet
+    assert fast_config().td3.gaussian_std == 0.2
+    assert strong_config(**{"td3.gaussian_std": 0.1}).td3.gaussian_std == 0.1  # a --set still wins
+
+
 def test_the_strong_preset_gives_gsp_the_papers_batch_but_for_ddpg_and_fast_keeps_its_own():
     assert strong_config().gsp.batch_size == 100 == paper_config().gsp.batch_size
     assert (
