@@ -88,7 +88,7 @@ def _stale_lines(results):
     groups = {}
     for name, record in sorted(results.items()):
         changes = {
-            **learner_changes(record),
+            **{f"{record['algo']}.{k}": change for k, change in learner_changes(record).items()},
             **{f"gsp.{k}": change for k, change in gsp_changes(record).items()},
             **{f"env.{k}": change for k, change in env_changes(record).items()},
         }
