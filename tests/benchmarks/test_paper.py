@@ -610,7 +610,9 @@ def test_a_cell_whose_preset_changed_its_learner_since_is_named_with_the_change(
     trained["dqn"]["a_field_the_preset_no_longer_has"] = 1
     assert records.learner_changes(record) == {"lr": (1.234e-4, strong_config().dqn.lr)}
     line = report._stale_lines({record["name"]: record})[0]
-    assert line.startswith("1 cell trained") and "table1-dqn-ic-2-n4 (lr 0.0001234 where" in line
+    assert (
+        line.startswith("1 cell trained") and "table1-dqn-ic-2-n4 (dqn.lr 0.0001234 where" in line
+    )
     assert records.learner_changes(dict(record, preset="paper")) != {}  # paper's lr is 1e-4
     # A cell trained before a field existed trained as its default does: TD3 cells from before
     # the actor hinge lack its fields, and the strong preset now sets them.
@@ -709,11 +711,6 @@ def test_a_gsp_cells_command_sets_back_the_gsp_settings_its_preset_has_changed_s
     assert "--set gsp.batch_size=256" in command
     rebuilt = run.make_config(run.build_parser().parse_args(shlex.split(command)[3:])).gsp
     assert json.loads(json.dumps(dataclasses.asdict(rebuilt))) == trained["gsp"]
-    # A learner's field is named with its algorithm, as a --set would name it.
-    slow = json.loads(json.dumps(trained))
-    slow["dqn"]["lr"] = 3e-4
-    stale = report._stale_lines({record["name"]: dict(record, config={"config": slow})})[0]
-    assert "dqn.lr 0.0003 where the preset now has 0.001" in stale
     # An IC cell trains no GSP network: its GSP settings are no change to name.
     ic = dict(record, name="table1-dqn-ic-gate-n4", method="ic")
     assert records.gsp_changes(ic) == {} and "--set gsp." not in running.from_scratch_command(ic)
