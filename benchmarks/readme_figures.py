@@ -889,7 +889,7 @@ def readme_blocks(
             "strong": _strong_block(strong or {}, levers or {}),
             "levers": _levers_block(levers or {}),
             "ctce": "\n".join(ctce_lines(ctce or {}, grid or {})),
-            "sim-to-sim": "\n".join(sim_to_sim_lines(sim_to_sim or {})),
+            "sim-to-sim": "\n".join(sim_to_sim_lines(sim_to_sim or {}, grid or {})),
         },
     }
 

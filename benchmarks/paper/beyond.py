@@ -68,19 +68,29 @@ def ctce_lines(ctce, grid):
     return lines
 
 
-def sim_to_sim_lines(records):
-    """Policies trained on the planar step, scored on the same layouts under MJX."""
+def sim_to_sim_lines(records, grid=None):
+    """Policies trained on the planar step, scored on the same layouts under MJX; with the grid's
+    records, a row of policies the grid has trained again since says so."""
     if not records:
         return ["No policy has been evaluated under MJX yet: `python -m benchmarks.sim_to_sim`."]
+    # Policies the grid has trained again since: their planar scores are not the grid record's.
+    grid = grid or {}
+    earlier = {
+        n
+        for n, r in records.items()
+        if n in grid and grid[n].get("per_seed") != r["planar_per_seed"]
+    }
     lines = [
         "| cell | obstacles | planar: per seed | mean | MJX: per seed | mean [interval] "
         "| scripted, planar | scripted, MJX |",
         "|---|---|---|---|---|---|---|---|",
     ]
-    for r in records.values():
+    for name, r in records.items():
         mjx = {"success_rate": r["mjx_success_rate"], "ci95": r["mjx_ci95"]}
+        mark = " (earlier policies)" if name in earlier else ""
         lines.append(
-            f"| {r['algo'].upper()}-{r['method'].upper()} | {_OBSTACLE_WORDS[r['obstacles']]} "
+            f"| {r['algo'].upper()}-{r['method'].upper()}{mark} "
+            f"| {_OBSTACLE_WORDS[r['obstacles']]} "
             f"| {_per_seed(r['planar_per_seed'].values())} | {100 * r['planar_success_rate']:.0f}%"
             f" | {_per_seed(r['mjx_per_seed'].values())} | {fmt(mjx)} "
             f"| {100 * r['planar_scripted_success_rate']:.0f}% "
@@ -95,6 +105,15 @@ def sim_to_sim_lines(records):
         + ". Commands (`benchmarks/results/sim_to_sim/<cell>.json` holds each):",
         "",
     ] + [f"- {n}: `{r['command']}`" for n, r in records.items()]
+    if earlier:
+        lines += [
+            "",
+            'A row marked "(earlier policies)" scored policies of an earlier training of its cell: '
+            "the grid has trained the cell again since, so its planar column is those policies' "
+            "own score, not the grid record's. To score the new ones, move the record to "
+            "`benchmarks/results/sim_to_sim_superseded/` and run "
+            "`python -m benchmarks.sim_to_sim`.",
+        ]
     return lines
 
 
@@ -117,5 +136,5 @@ def beyond_section(grid, ctce, sim_to_sim):
         "test layouts stepped by MuJoCo MJX (`envs/mjx_physics.py`: rigid bodies, wheel-drive",
         "forces, soft contacts):",
         "",
-        *sim_to_sim_lines(sim_to_sim),
+        *sim_to_sim_lines(sim_to_sim, grid),
     ]

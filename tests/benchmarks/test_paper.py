@@ -553,7 +553,15 @@ def test_the_part_beyond_the_paper_quotes_its_records():
     }  # fmt: skip
     text = "\n".join(sim_to_sim_lines(s2s))
     assert "| DDQN-IC | 4 cylinders | 80% | 80% | 60% | 60 [60, 60] | 76% | 70% |" in text
-    assert "substeps 10" in text
+    assert "substeps 10" in text and "earlier policies" not in text
+    # Once the grid trains the cell again, its row says the policies are the earlier ones.
+    same = {"table1-ddqn-ic-4-n4": {"per_seed": {"0": 0.8}}}
+    assert "earlier policies" not in "\n".join(sim_to_sim_lines(s2s, same))
+    retrained = {"table1-ddqn-ic-4-n4": {"per_seed": {"0": 0.9}}}
+    text = "\n".join(sim_to_sim_lines(s2s, retrained))
+    assert (
+        "| DDQN-IC (earlier policies) | 4 cylinders |" in text and "sim_to_sim_superseded" in text
+    )
     section = "\n".join(beyond_section(grid, ctce, s2s))
     assert "## Beyond the paper" in section and "81 / 70 / 90%" in section
 
