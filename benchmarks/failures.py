@@ -78,12 +78,11 @@ def failures(folder: str) -> dict:
         }
         if not pictured:  # the picture shows the first seed that fails
             pictured = True
-            drawn = keys[failed[:DRAWN]]
-            layouts = jax.vmap(lambda k: trainer.env.reset(k, params)[1].layout)(drawn)
+            drawn = jax.tree.map(lambda x: x[:DRAWN], result)
             save_trajectories(
                 picture,
-                jax.tree.map(lambda x: x[:DRAWN], result),
-                layouts,
+                drawn,
+                drawn.layout,
                 params,
                 num=DRAWN,
                 names=[f"validation layout {j}" for j in failed[:DRAWN]],

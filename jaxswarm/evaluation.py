@@ -19,7 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from jaxswarm.envs import CollectiveTransport, EnvParams, TeamView
+from jaxswarm.envs import CollectiveTransport, EnvParams, Layout, TeamView
 from jaxswarm.envs.batch import select_rows
 
 # Two-sided 95% Student-t quantiles for 1..30 degrees of freedom (then the normal's 1.96 is close).
@@ -107,6 +107,9 @@ class EpisodeResult:
     payload_path: jax.Array
     heading_path: jax.Array  # (T,) aggregate orientation per tick
     robot_path: jax.Array  # (T, N, 2)
+    # The layout the episode was played on, for its picture: drawing it from the key again
+    # outside jit would compile each of a reset's two hundred operations on its own.
+    layout: Layout
 
 
 def scoring_params(params: EnvParams) -> EnvParams:
@@ -127,6 +130,7 @@ def run_episode(
     """
     params = scoring_params(params)
     obs, state = env.reset(key, params)
+    layout = state.layout
     team = env.team_view(state, params)
     acting_keys = jax.random.fold_in(key, 0xAC7)
 
@@ -156,7 +160,7 @@ def run_episode(
     (_, _, _, _, success, length), paths = jax.lax.scan(tick, init, jnp.arange(steps))
     if repeat > 1:  # one row per tick, each step's end held over its ticks, so `length` indexes
         paths = jax.tree.map(lambda p: jnp.repeat(p, repeat, axis=0)[:max_steps], paths)
-    return EpisodeResult(success, length, *paths)
+    return EpisodeResult(success, length, *paths, layout=layout)
 
 
 def evaluate(env, params, policy, keys=None, stochastic: bool = False) -> EpisodeResult:

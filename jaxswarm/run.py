@@ -251,7 +251,6 @@ def run_scripted(args, out):
     drawn = evaluation.test_keys(args.eval_episodes)[: plots.TRAJECTORIES_DRAWN]
     policy = scripted_policy(params)
     paths = jax.jit(lambda k: evaluation.evaluate(env, params, policy, k))(drawn)
-    layouts = jax.vmap(lambda k: env.reset(k, params)[1].layout)(drawn)
     report = {
         "policy": "scripted",
         "obstacles": config.obstacles,
@@ -270,7 +269,7 @@ def run_scripted(args, out):
     plots.save_trajectories(
         os.path.join(out, "trajectories.png"),
         paths,
-        layouts,
+        paths.layout,
         params,
         title=f"scripted controller, obstacles {config.obstacles}: {rate:.0%} of test layouts",
     )
@@ -400,9 +399,8 @@ def run_brax(args, out):
         )
     files.write_json_atomically(os.path.join(out, "eval.json"), report)
     plots.save_learning_curve(os.path.join(out, "learning_curve.png"), rows, title=name)
-    layouts = jax.vmap(lambda k: env.transport.reset(k, config.env)[1].layout)(test_keys)
     plots.save_trajectories(
-        os.path.join(out, "trajectories.png"), first_paths, layouts, config.env,
+        os.path.join(out, "trajectories.png"), first_paths, first_paths.layout, config.env,
         title=f"{name}, seed {seeds[0]}",
     )  # fmt: skip
     print(
@@ -695,11 +693,10 @@ def run_training(args, out):
     # The paths of the first few test episodes of the first seed, for the picture.
     drawn = test_keys[: plots.TRAJECTORIES_DRAWN]
     paths = jax.device_get(jax.jit(lambda c: evaluate_carry(trainer, c, drawn))(carries[0]))
-    layouts = jax.vmap(lambda k: trainer.env.reset(k, params)[1].layout)(drawn)
     plots.save_trajectories(
         os.path.join(out, "trajectories.png"),
         paths,
-        layouts,
+        paths.layout,
         params,
         title=f"{config.algo.upper()}-{config.method.upper()}, seed {seeds[0]}",
     )

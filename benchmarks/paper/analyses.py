@@ -210,12 +210,11 @@ def make_figures(
 def _save_trajectories(path, trainer, result, seeds):
     config = trainer.config
     params = trainer.env.check_params(config.env)
-    keys = evaluation.test_keys()
-    layouts = jax.vmap(lambda k: trainer.env.reset(k, params)[1].layout)(keys)
+    first_seed = jax.tree.map(lambda x: x[0], result)
     plots.save_trajectories(
         path,
-        jax.tree.map(lambda x: x[0], result),
-        layouts,
+        first_seed,
+        first_seed.layout,
         params,
         title=f"{config.algo.upper()}-{config.method.upper()}, obstacles {config.obstacles}, "
         f"seed {seeds[0]}: first 4 test layouts, the aggregate's heading every 60 ticks",

@@ -81,6 +81,9 @@ def test_the_queue_of_outcomes_gives_evaluate_s_success_and_length_for_every_lay
     np.testing.assert_array_equal(both.success, full.success)
     np.testing.assert_array_equal(both.length, full.length)
     assert 0 < np.sum(full.success) < 13 and len(set(np.asarray(full.length).tolist())) >= 3
+    if not stochastic:  # each episode carries the layout it was played on, for its picture
+        started = jax.jit(jax.vmap(lambda k: env.reset(k, params)[1].layout))(keys)
+        jax.tree.map(np.testing.assert_array_equal, full.layout, started)
     # A padded set plays only its first `count` layouts; the rest stay unplayed.
     part = queued(evaluation.padded(keys[:6], 13), 6)
     np.testing.assert_array_equal(part.success[:6], full.success[:6])
