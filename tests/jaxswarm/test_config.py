@@ -71,7 +71,7 @@ def test_the_strong_preset_gives_td3_its_own_route_and_a_set_still_wins():
 
 def test_the_strong_preset_widens_td3s_exploration_only():
     assert strong_config(algo="td3").td3.gaussian_std == 0.3  # strong-td3-gsp-4-std03
-    assert strong_config(algo="ddpg").ddpg.gaussian_std == 0.2  # strong-ddpg-gsp-4-std03: -8
+    assert strong_config(algo="ddpg").ddpg.gaussian_std == 0.2  # 0.3 / 0.1: -8 / -27 (std03, 01)
     assert fast_config().td3.gaussian_std == 0.2
     assert strong_config(**{"td3.gaussian_std": 0.1}).td3.gaussian_std == 0.1  # a --set still wins
 
