@@ -292,7 +292,8 @@ def strong_config(**fields) -> TrainConfig:
             "td3.critic_layer_norm": True,
             "td3.lr_anneal": False,
             # wider exploration: TD3-GSP on 4 cylinders, five paired seeds, +5.1 points on the
-            # validation layouts, every seed ahead (strong-td3-gsp-4-std03; 0.1 lost 5)
+            # validation layouts, every seed ahead (strong-td3-gsp-4-std03; 0.1 lost 5, and
+            # 0.4 lost 0.7, strong-td3-gsp-4-std04)
             "td3.gaussian_std": 0.3,
             # the actor hinge: pulls back only actions within 0.5% of the wheel bound
             "td3.actor_preactivation_penalty": 1e-3,
